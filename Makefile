@@ -1,0 +1,36 @@
+# The README's two commands.  Both create .venv when it is missing and need nothing else.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+export MUJOCO_GL ?= egl
+
+.PHONY: demo test bench venv gl clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+
+$(STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/pip install -q -e '.[test]'
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+gl:
+	@scripts/ensure_gl.sh
+
+# the headline comparison: direct sensing vs encoder + kinematics on an as-built table
+demo: venv gl
+	$(BIN)/twin compare as-built --out results/demo --rerun results/demo/as-built.rrd
+
+# the whole suite under EGL, then the rendering tests again under OSMesa
+test: venv gl
+	MUJOCO_GL=egl $(BIN)/python -m pytest -n 2 -q
+	MUJOCO_GL=osmesa $(BIN)/python -m pytest -q -m rendering tests
+
+bench: venv gl
+	$(BIN)/python -m benchmarks
+
+clean:
+	rm -rf $(VENV) results *.egg-info

@@ -1,0 +1,79 @@
+"""A controller = the PI law + a feedback estimator (+ optional velocity feedforward).
+
+The estimator says where the controller believes the tool is at cycle k from what the
+sensor has released so far:
+
+- :class:`HeldMeasurement`: the latest valid measurement, held (PI on the encoder, or PI
+  on vision with no predictor);
+- ``twin.control.smith.SmithPredictor``: model output + held or predicted residual.
+
+Data flows one way: measurements -> estimator -> PI -> voltage -> (estimator's model).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .pi import PILaw
+
+__all__ = ["FeedbackEstimator", "HeldMeasurement", "FeedbackController"]
+
+
+class FeedbackEstimator:
+    """Interface: ``estimate(k, released) -> (2,)`` then ``after_control(k, u)``."""
+
+    def reset(self, position_m: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def estimate(self, k: int, released: list) -> np.ndarray:
+        raise NotImplementedError
+
+    def after_control(self, k: int, voltage_v: np.ndarray) -> None:
+        """Told the voltage applied at cycle k (a model-based estimator runs its model)."""
+
+
+class HeldMeasurement(FeedbackEstimator):
+    """Zero-order hold of the latest valid measurement."""
+
+    def reset(self, position_m):
+        self.held = np.array(position_m, dtype=float)
+
+    def estimate(self, k, released):
+        for m in released:
+            if m.valid:
+                self.held = m.position_m
+        return self.held
+
+
+class FeedbackController:
+    """u(k) = PI(r(k) - y_hat(k)) + feedforward, per axis.
+
+    Parameters
+    ----------
+    pi : PILaw
+    estimator : FeedbackEstimator
+    reference : ndarray, shape (n, 2)
+        The reference at every control cycle (known a priori).
+    feedforward_v_per_m_s : float
+        Velocity feedforward gain (inverse of the plant's velocity gain), 0 for none.
+    """
+
+    def __init__(self, pi: PILaw, estimator: FeedbackEstimator, reference: np.ndarray,
+                 dt: float, feedforward_v_per_m_s: float = 0.0):
+        self.pi = pi
+        self.estimator = estimator
+        self.reference = reference
+        self.ff_gain = float(feedforward_v_per_m_s)
+        self._velocity = np.gradient(reference, dt, axis=0) if self.ff_gain else None
+
+    def reset(self, position_m) -> None:
+        self.pi.reset()
+        self.estimator.reset(np.asarray(position_m, dtype=float))
+
+    def update(self, k: int, released: list) -> tuple[np.ndarray, np.ndarray]:
+        """(voltage, feedback estimate) for cycle k."""
+        y_hat = self.estimator.estimate(k, released)
+        ff = self.ff_gain * self._velocity[k] if self.ff_gain else 0.0
+        u = self.pi.update(self.reference[k] - y_hat, ff)
+        self.estimator.after_control(k, u)
+        return u, y_hat

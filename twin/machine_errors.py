@@ -1,0 +1,129 @@
+"""As-built machine errors and lubrication, as numbers the MJCF model takes.
+
+Nothing here touches MuJoCo: these functions turn a scenario's ``[machine]`` keys into
+polynomial coefficients, axis directions, ranges and friction forces, so the geometry
+each error predicts can be checked on its own (the tests compare the twin's truth with
+these predictions).
+
+Conventions: positions in metres measured from the home (centre of travel); the screw
+coordinate s is the rotor angle times the *nominal* lead / 2 pi.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "DriveParameters",
+    "FrictionPreset",
+    "FRICTION_PRESETS",
+    "lead_polycoef",
+    "bow_polycoef",
+    "y_guideway_axis",
+    "predicted_true_position",
+]
+
+
+@dataclass(frozen=True)
+class DriveParameters:
+    """One axis: brushed DC motor + leadscrew (see models/README.md for the sources).
+
+    The MJCF holds these in linear units (armature, damping, gear); this record keeps the
+    rotary values they were derived from, so both can be checked against each other.
+    """
+
+    lead_m: float = 0.002                # 2 mm/rev rolled leadscrew
+    torque_constant_nm_per_a: float = 0.08
+    back_emf_v_s_per_rad: float = 0.08   # = Kt in SI
+    resistance_ohm: float = 4.0
+    rotor_inertia_kg_m2: float = 3.1e-5  # rotor + screw + coupling
+    viscous_nm_s_per_rad: float = 2.4e-4
+    voltage_limit_v: float = 10.0
+
+    @property
+    def radians_per_metre(self) -> float:
+        return 2.0 * np.pi / self.lead_m
+
+    @property
+    def force_per_volt(self) -> float:
+        """Actuator gear: (Kt / R)(2 pi / lead), N per V at the nut."""
+        return self.torque_constant_nm_per_a / self.resistance_ohm * self.radians_per_metre
+
+    @property
+    def reflected_mass_kg(self) -> float:
+        return self.rotor_inertia_kg_m2 * self.radians_per_metre ** 2
+
+    @property
+    def reflected_damping_n_s_per_m(self) -> float:
+        b = self.viscous_nm_s_per_rad + self.torque_constant_nm_per_a * self.back_emf_v_s_per_rad / self.resistance_ohm
+        return b * self.radians_per_metre ** 2
+
+    def torque_to_force(self, torque_nm: float) -> float:
+        return torque_nm * self.radians_per_metre
+
+
+@dataclass(frozen=True)
+class FrictionPreset:
+    """Screw/nut Coulomb friction torque and extra viscous loss for one lubrication state."""
+
+    coulomb_nm: float
+    viscous_nm_s_per_rad: float
+
+
+# App. F: the open-loop swing under a 20 V p-p, 0.5 Hz sine grows with lubrication
+# (6 / 8 / 13 / 14 mm p-p from none to heavy).  A dry nut has the most Coulomb friction; the
+# grease film adds a little viscous drag but lowers breakaway friction much more.
+FRICTION_PRESETS = {
+    "dry": FrictionPreset(coulomb_nm=0.060, viscous_nm_s_per_rad=0.0),
+    "light": FrictionPreset(coulomb_nm=0.020, viscous_nm_s_per_rad=0.0),
+    "medium": FrictionPreset(coulomb_nm=0.012, viscous_nm_s_per_rad=0.5e-5),
+    "heavy": FrictionPreset(coulomb_nm=0.008, viscous_nm_s_per_rad=1.0e-5),
+}
+
+
+def thermal_strain(machine, t_s: float) -> float:
+    """Screw growth (dimensionless) at time t."""
+    return (machine.thermal_growth_ppm + machine.thermal_ramp_ppm_per_s * t_s) * 1e-6
+
+
+def lead_polycoef(machine, t_s: float = 0.0) -> np.ndarray:
+    """nut = c0 + c1 s: cumulative lead error over the travel plus thermal growth.
+
+    The screw's fixed bearing is at the motor end (s = -travel/2), so thermal growth moves
+    the nut by strain * (s + travel/2), which is not zero at home.
+    """
+    travel = machine.travel_mm * 1e-3
+    eps = thermal_strain(machine, t_s)
+    c1 = 1.0 + machine.lead_error_um * 1e-6 / travel + eps
+    c0 = eps * travel / 2.0
+    return np.array([c0, c1, 0.0, 0.0, 0.0])
+
+
+def bow_polycoef(machine) -> np.ndarray:
+    """Perpendicular deviation = S (2 q / travel)^2: zero at home, S at both ends."""
+    travel = machine.travel_mm * 1e-3
+    return np.array([0.0, 0.0, machine.straightness_um * 1e-6 * 4.0 / travel ** 2, 0.0, 0.0])
+
+
+def y_guideway_axis(machine) -> np.ndarray:
+    """The Y guideway direction in the X carriage frame: tilted towards -X by Sxy."""
+    s = machine.squareness_urad * 1e-6
+    return np.array([-np.sin(s), np.cos(s), 0.0])
+
+
+def predicted_true_position(machine, screw_m, t_s: float = 0.0, nut_offset_m=(0.0, 0.0)) -> np.ndarray:
+    """Where geometry puts the tool for given screw coordinates (no servo dynamics).
+
+    ``nut_offset_m`` is the carriage's position inside the backlash, per axis.
+    """
+    screw = np.asarray(screw_m, dtype=float)
+    c = lead_polycoef(machine, t_s)
+    qx = c[0] + c[1] * screw[..., 0] + nut_offset_m[0]
+    qy = c[0] + c[1] * screw[..., 1] + nut_offset_m[1]
+    b = bow_polycoef(machine)[2]
+    axis = y_guideway_axis(machine)
+    x = qx + axis[0] * qy + b * qy ** 2   # y carriage's bow is along x
+    y = b * qx ** 2 + axis[1] * qy
+    return np.stack([x, y], axis=-1)

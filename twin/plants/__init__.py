@@ -1,0 +1,1 @@
+"""Plants other than the MuJoCo table (the dissertation's linear models)."""

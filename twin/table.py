@@ -1,0 +1,211 @@
+"""The MuJoCo XY table: leadscrew drives, machine errors, encoders and the truth.
+
+:class:`XYTable` wraps ``models/xy_table.xml`` with named access, applies the scenario's
+machine errors and lubrication to the compiled model, steps the physics one control
+period at a time and reports
+
+- the **truth**: the tool point (camera optical centre) in the world = display frame;
+- the **encoder belief**: each screw's quantised angle turned into a planar position
+  through the *nominal* kinematics (nominal lead, perfectly square, straight axes).
+
+Examples
+--------
+>>> from twin.scenario import MachineConfig
+>>> table = XYTable(MachineConfig(squareness_urad=1000.0))
+>>> table.reset([0.0, 0.0])
+>>> table.step([0.0, 0.0])
+>>> table.true_position_m().round(9).tolist()
+[0.0, 0.0]
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from .machine_errors import (
+    FRICTION_PRESETS,
+    DriveParameters,
+    bow_polycoef,
+    lead_polycoef,
+    y_guideway_axis,
+)
+from .scenario import MachineConfig
+
+__all__ = ["XYTable", "MODEL_PATH", "AXES"]
+
+MODEL_PATH = Path(__file__).resolve().parent.parent / "models" / "xy_table.xml"
+AXES = ("x", "y")
+
+
+class XYTable:
+    """The physical plant: two leadscrew axes in MuJoCo.
+
+    Parameters
+    ----------
+    machine : MachineConfig
+        As-built errors and lubrication.
+    control_period_s : float
+        One call of :meth:`step` advances the physics by this much.
+    encoder_lines : int
+        Lines per revolution of each rotary encoder (read in quadrature, x4).
+    drive : DriveParameters
+        Motor and screw; written into the model's armature, damping and gear.
+    """
+
+    def __init__(self, machine: MachineConfig | None = None, control_period_s: float = 0.002,
+                 encoder_lines: int = 2000, drive: DriveParameters | None = None,
+                 model_path: Path = MODEL_PATH):
+        self.machine = machine or MachineConfig()
+        self.drive = drive or DriveParameters()
+        self.model = mujoco.MjModel.from_xml_path(str(model_path))
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.n_substeps = int(round(control_period_s / m.opt.timestep))
+        if abs(self.n_substeps * m.opt.timestep - control_period_s) > 1e-12:
+            raise ValueError(f"control period {control_period_s} s is not a multiple of the physics step {m.opt.timestep} s")
+        self.control_period_s = control_period_s
+        self.encoder_count_m = self.drive.lead_m / (4 * encoder_lines)
+
+        def jid(name):
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+
+        def eid(name):
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, name)
+
+        # qpos addresses of each axis's joints, and the equality/tendon ids
+        self._q = {f"{a}_{j}": m.jnt_qposadr[jid(f"{a}_{j}")]
+                   for a in AXES for j in ("rotor", "nut", "carriage", "straightness")}
+        self._dof = {k: m.jnt_dofadr[jid(k)] for k in self._q}
+        self._eq_lead = [eid(f"{a}_lead") for a in AXES]
+        self._eq_rigid = [eid(f"{a}_nut_rigid") for a in AXES]
+        self._eq_bow = [eid(f"{a}_bow") for a in AXES]
+        self._tendon = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, f"{a}_backlash") for a in AXES]
+        self._tool = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tool")
+        self._actuators = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{a}_motor") for a in AXES]
+        self._apply_drive()
+        self._apply_geometry()
+        self.set_friction(self.machine.friction)
+        self._schedule = list(self.machine.friction_schedule)
+        self.reset()
+
+    # -- model set-up -------------------------------------------------------------------
+    def _apply_drive(self):
+        m, d = self.model, self.drive
+        for a, act in zip(AXES, self._actuators):
+            dof = self._dof[f"{a}_rotor"]
+            m.dof_armature[dof] = d.reflected_mass_kg
+            m.actuator_gear[act, 0] = d.force_per_volt
+            m.actuator_ctrlrange[act] = (-d.voltage_limit_v, d.voltage_limit_v)
+            # MuJoCo's constraint softness scales with dof_invweight0; for a body on the
+            # world with a single slide it ignores the armature (the "simple body" path),
+            # which would make the screw coupling 40x softer on X than on Y.
+            m.dof_invweight0[dof] = 1.0 / (d.reflected_mass_kg + m.body_mass[m.dof_bodyid[dof]])
+
+    def _apply_geometry(self):
+        m, mc = self.model, self.machine
+        for name in ("y_carriage", "y_nut", "y_rotor"):
+            m.jnt_axis[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)] = y_guideway_axis(mc)
+        # the Y straightness slide stays perpendicular to the tilted guideway
+        s = y_guideway_axis(mc)
+        m.jnt_axis[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "y_straightness")] = (s[1], -s[0], 0.0)
+        for eq in self._eq_bow:
+            m.eq_data[eq, :5] = bow_polycoef(mc)
+        half_play = 0.5 * mc.backlash_um * 1e-6
+        for eq, ten in zip(self._eq_rigid, self._tendon):
+            rigid = half_play <= 0.0
+            m.eq_active0[eq] = rigid
+            m.tendon_limited[ten] = not rigid
+            m.tendon_range[ten] = (-half_play, half_play)
+        self._set_lead(0.0)
+
+    def _set_lead(self, t_s: float):
+        c = lead_polycoef(self.machine, t_s)
+        for eq in self._eq_lead:
+            self.model.eq_data[eq, :5] = c
+
+    def set_friction(self, preset: str) -> None:
+        """Change the lubrication state (App. F) now; the model stays as compiled otherwise."""
+        p = FRICTION_PRESETS[preset]
+        m, d = self.model, self.drive
+        for a in AXES:
+            dof = self._dof[f"{a}_rotor"]
+            m.dof_frictionloss[dof] = d.torque_to_force(p.coulomb_nm)
+            m.dof_damping[dof] = d.reflected_damping_n_s_per_m + p.viscous_nm_s_per_rad * d.radians_per_metre ** 2
+        self.friction = preset
+
+    # -- state --------------------------------------------------------------------------
+    def reset(self, position_m=(0.0, 0.0)) -> None:
+        """At rest with the encoders reading ``position_m`` (all couplings satisfied)."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        self._set_lead(0.0)
+        if self.machine.friction_schedule:
+            self.set_friction(self.machine.friction)
+        self._schedule = list(self.machine.friction_schedule)
+        lead = lead_polycoef(self.machine, 0.0)
+        bow = bow_polycoef(self.machine)
+        for a, s in zip(AXES, np.asarray(position_m, dtype=float)):
+            nut = lead[0] + lead[1] * s
+            d.qpos[self._q[f"{a}_rotor"]] = s
+            d.qpos[self._q[f"{a}_nut"]] = nut
+            d.qpos[self._q[f"{a}_carriage"]] = nut
+            d.qpos[self._q[f"{a}_straightness"]] = bow[2] * nut ** 2
+        mujoco.mj_forward(m, d)
+
+    @property
+    def time_s(self) -> float:
+        return float(self.data.time)
+
+    def step(self, voltage_v) -> None:
+        """Apply motor voltages (clipped to the limit) for one control period."""
+        d = self.data
+        v = np.asarray(voltage_v, dtype=float) + self.machine.drive_offset_v
+        d.ctrl[self._actuators] = v
+        if self.machine.thermal_ramp_ppm_per_s:
+            self._set_lead(d.time)
+        while self._schedule and self._schedule[0][0] <= d.time:
+            self.set_friction(self._schedule.pop(0)[1])
+        mujoco.mj_step(self.model, d, nstep=self.n_substeps)
+        # mj_step leaves positions of bodies/sites at the start of its last substep; bring
+        # them to the integrated state so truth and encoder refer to the same instant
+        mujoco.mj_kinematics(self.model, d)
+
+    # -- readings -----------------------------------------------------------------------
+    def true_position_m(self) -> np.ndarray:
+        """The tool point in the display (world) frame."""
+        return self.data.site_xpos[self._tool, :2].copy()
+
+    def screw_position_m(self) -> np.ndarray:
+        """Each rotor's angle x nominal lead / 2 pi, unquantised."""
+        q = self.data.qpos
+        return np.array([q[self._q["x_rotor"]], q[self._q["y_rotor"]]])
+
+    def encoder_position_m(self) -> np.ndarray:
+        """What the encoders + nominal kinematics believe the tool position is."""
+        return np.round(self.screw_position_m() / self.encoder_count_m) * self.encoder_count_m
+
+    def carriage_position_m(self) -> np.ndarray:
+        """The carriages' joint coordinates along their own guideways (for drawing)."""
+        q = self.data.qpos
+        return np.array([q[self._q["x_carriage"]], q[self._q["y_carriage"]]])
+
+    def coupling_violation_m(self) -> np.ndarray:
+        """How far each soft coupling is from exact, per axis: lead, nut link, bow.
+
+        Nut link: with backlash, how far the carriage sits outside the play; without it,
+        carriage - nut.
+        """
+        q, m = self.data.qpos, self.model
+        out = np.empty(6)
+        for i, a in enumerate(AXES):
+            c = m.eq_data[self._eq_lead[i], :2]
+            out[i] = q[self._q[f"{a}_nut"]] - (c[0] + c[1] * q[self._q[f"{a}_rotor"]])
+            gap = q[self._q[f"{a}_carriage"]] - q[self._q[f"{a}_nut"]]
+            half = 0.5 * self.machine.backlash_um * 1e-6
+            out[2 + i] = gap if half <= 0 else np.sign(gap) * max(0.0, abs(gap) - half)
+            b = m.eq_data[self._eq_bow[i], 2]
+            out[4 + i] = q[self._q[f"{a}_straightness"]] - b * q[self._q[f"{a}_carriage"]] ** 2
+        return out
