@@ -40,7 +40,7 @@
   <default>
     <default class="drive">
       <!-- rotor + screw in linear units; values derived in models/README.md -->
-      <joint type="slide" armature="306" damping="18160" frictionloss="0" limited="false"/>
+      <joint type="slide" armature="246.7" damping="12475" frictionloss="0" limited="false"/>
     </default>
     <default class="nut">
       <joint type="slide" armature="0" damping="0" frictionloss="0" limited="false"/>
@@ -63,15 +63,18 @@
     </default>
     <default class="drive_motor">
       <!-- ctrl is the motor voltage; gear = (Kt / R)(2pi / lead) in N per V -->
-      <motor ctrllimited="true" ctrlrange="-10 10" gear="62.83"/>
+      <motor ctrllimited="true" ctrlrange="-10 10" gear="50.27"/>
     </default>
   </default>
 
   <asset>
     <texture name="lcd_texture" type="2d" builtin="flat" width="512" height="512"
              rgb1="0 0 0" rgb2="0 0 0"/>
+    <!-- The LCD glows (emission) and is also lit by the headlight; rgba 0.5 keeps a white
+         pixel at ~236 of 255 in the rendered frame, so the response to the texture stays
+         linear (a clipped white would bias the anti-aliased edges, hence the centroid). -->
     <material name="lcd_material" texture="lcd_texture" emission="1" specular="0" shininess="0"
-              rgba="1 1 1 1"/>
+              rgba="0.5 0.5 0.5 1"/>
     <material name="base_material" rgba="0.35 0.37 0.4 1"/>
     <material name="x_material" rgba="0.2 0.45 0.75 1"/>
     <material name="y_material" rgba="0.8 0.5 0.2 1"/>

@@ -132,12 +132,14 @@ class ArxFit:
 
 
 def fit_arx(u: np.ndarray, y: np.ndarray, na: int = 2, nb: int = 3, delay: int = 2,
-            dt: float = 0.002, integrator: bool = True) -> ArxFit:
+            dt: float = 0.002, integrator: bool = True, symmetric_numerator: bool = False) -> ArxFit:
     """Least-squares ARX fit of y(k) = sum b_i u(k-d-i) - sum a_j y(k-j).
 
     With ``integrator=True`` the denominator is constrained to (1 - z^-1) A'(z), the
     structure of Eq. 5.1 (a motor position has an integrator), by fitting the
-    differenced output.
+    differenced output.  With ``symmetric_numerator=True`` the numerator is constrained
+    to b (1 + 2 z^-1 + z^-2), the form of Eqs. 5.1 and 5.3 (a Tustin-discretised motor);
+    it keeps friction's nonlinearity from being absorbed into spurious zeros.
 
     Parameters
     ----------
@@ -158,14 +160,19 @@ def fit_arx(u: np.ndarray, y: np.ndarray, na: int = 2, nb: int = 3, delay: int =
     rows = []
     for j in range(1, na_fit + 1):
         rows.append(-target[start - j: len(y) - j])
-    for i in range(nb):
-        lag = delay + i
-        rows.append(u[start - lag: len(u) - lag])
+    shape = np.array([1.0, 2.0, 1.0]) if symmetric_numerator else None
+    if symmetric_numerator:
+        nb = 3
+    lagged = [u[start - delay - i: len(u) - delay - i] for i in range(nb)]
+    if symmetric_numerator:
+        rows.append(sum(c * x for c, x in zip(shape, lagged)))
+    else:
+        rows.extend(lagged)
     phi = np.column_stack(rows)
     rhs = target[start:]
     theta, *_ = np.linalg.lstsq(phi, rhs, rcond=None)
     a = np.concatenate(([1.0], theta[:na_fit]))
-    b = theta[na_fit:]
+    b = theta[na_fit] * shape if symmetric_numerator else theta[na_fit:]
     resid = rhs - phi @ theta
     den = np.convolve(a, [1.0, -1.0]) if integrator else a
     model = DiscreteTF(b, den, delay=delay, dt=dt)

@@ -35,10 +35,10 @@ class DriveParameters:
     """
 
     lead_m: float = 0.002                # 2 mm/rev rolled leadscrew
-    torque_constant_nm_per_a: float = 0.08
-    back_emf_v_s_per_rad: float = 0.08   # = Kt in SI
+    torque_constant_nm_per_a: float = 0.064
+    back_emf_v_s_per_rad: float = 0.064  # = Kt in SI
     resistance_ohm: float = 4.0
-    rotor_inertia_kg_m2: float = 3.1e-5  # rotor + screw + coupling
+    rotor_inertia_kg_m2: float = 2.5e-5  # rotor + screw + coupling
     viscous_nm_s_per_rad: float = 2.4e-4
     voltage_limit_v: float = 10.0
 

@@ -251,7 +251,7 @@ def load_scenario(name_or_path: str = "default", overrides: list[str] | tuple = 
             raise ScenarioError(f"cannot read scenario file {path}: {exc.strerror}") from None
         except tomllib.TOMLDecodeError as exc:
             raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
-        name, source = path.stem, str(path)
+        name, source = path.stem, path.name
     raw = {k: dict(v) if isinstance(v, dict) else v for k, v in raw.items()}
     for text in overrides:
         section, key, value = parse_override(text)
@@ -275,7 +275,7 @@ def _build(raw: dict, name: str, source: str) -> Scenario:
         for key, value in values.items():
             if key not in fields:
                 allowed = ", ".join(fields)
-                raise ScenarioError(f"unknown key {sec}.{key} in {source}; allowed in [{sec}]: {allowed}")
+                raise ScenarioError(f"unknown key {sec}.{key} ({source}); allowed in [{sec}]: {allowed}")
             kwargs[key] = _check(f"{sec}.{key}", fields[key], value)
         sections[sec] = cls(**kwargs)
     scenario = Scenario(name=name, **sections)

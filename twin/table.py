@@ -60,7 +60,7 @@ class XYTable:
                  model_path: Path = MODEL_PATH):
         self.machine = machine or MachineConfig()
         self.drive = drive or DriveParameters()
-        self.model = mujoco.MjModel.from_xml_path(str(model_path))
+        self.model = self._compile(model_path, self.drive)
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.n_substeps = int(round(control_period_s / m.opt.timestep))
@@ -92,13 +92,23 @@ class XYTable:
         self.reset()
 
     # -- model set-up -------------------------------------------------------------------
+    @staticmethod
+    def _compile(model_path: Path, d: DriveParameters) -> mujoco.MjModel:
+        # The drive's inertia must be set before compiling: for a body on the world with a
+        # single slide (MuJoCo's "simple body" path) a run-time change of dof_armature is
+        # silently ignored by the dynamics.
+        spec = mujoco.MjSpec.from_file(str(model_path))
+        for a in AXES:
+            spec.joint(f"{a}_rotor").armature = d.reflected_mass_kg
+            motor = spec.actuator(f"{a}_motor")
+            motor.gear[0] = d.force_per_volt
+            motor.ctrlrange = [-d.voltage_limit_v, d.voltage_limit_v]
+        return spec.compile()
+
     def _apply_drive(self):
         m, d = self.model, self.drive
-        for a, act in zip(AXES, self._actuators):
+        for a in AXES:
             dof = self._dof[f"{a}_rotor"]
-            m.dof_armature[dof] = d.reflected_mass_kg
-            m.actuator_gear[act, 0] = d.force_per_volt
-            m.actuator_ctrlrange[act] = (-d.voltage_limit_v, d.voltage_limit_v)
             # MuJoCo's constraint softness scales with dof_invweight0; for a body on the
             # world with a single slide it ignores the armature (the "simple body" path),
             # which would make the screw coupling 40x softer on X than on Y.
@@ -135,6 +145,10 @@ class XYTable:
             m.dof_frictionloss[dof] = d.torque_to_force(p.coulomb_nm)
             m.dof_damping[dof] = d.reflected_damping_n_s_per_m + p.viscous_nm_s_per_rad * d.radians_per_metre ** 2
         self.friction = preset
+
+    def remove_end_stops(self) -> None:
+        """Unlimited travel (a drive on a test bench): for open-loop identification sweeps."""
+        self.model.jnt_limited[:] = 0
 
     # -- state --------------------------------------------------------------------------
     def reset(self, position_m=(0.0, 0.0)) -> None:

@@ -1,0 +1,203 @@
+"""The Smith predictor and the modified Smith predictor (Wong 2011, ch. 5-6), one mechanism.
+
+Per axis the model Gm(z) (a :class:`~twin.lti.DiscreteTF` in mm per V) runs beside the
+plant, driven by the same control voltage.  Every model output ym(k) is kept, indexed
+by control cycle, so that when a vision measurement captured at cycle c arrives (late
+and intermittently) the model output *at the same capture time* is at hand: pairing
+y(c) with ym(c) is exactly applying the same vision emulator V(z) = Vm(z) to the plant
+and to the model (Fig. 5-5).  The feedback to the PI is::
+
+    x'(k) = ym(k) + em^(k)          em = y - ym at the capture times
+
+where em^(k) is the residual between samples:
+
+``path_prediction = "zoh"`` (``controller.kind = "smith"``)
+    the latest residual held (the original Smith predictor, Fig. 5-5);
+``"foh"``, ``"soh"``, ``"toh"`` (Eqs. 6.1-6.3, Fig. 6-7)
+    extrapolation through the last 2, 3, 4 samples.  As in the dissertation the samples
+    sit at the times they *arrive* (release cycles): the extrapolation removes the
+    staircase of the hold but not the delay (section 6.2.2.2: "the obtained feedback at
+    time t is a delay feedback ... the goal is to predict the intermittent path");
+``"interp1"``, ``"interp2"``, ``"interp3"`` (Eqs. 6.4-6.6, Fig. 6-19)
+    the samples are shifted back by the processing time to their capture times and a
+    polynomial is fitted through the last 1, 2, 3 of them and the a priori future point
+    Y(t+P), where t is the arrival of the latest sample and P = max(delay, interval) (the
+    dissertation has delay = interval = P); the path is evaluated at the current cycle.
+
+**Where the prediction acts.**  The dissertation puts one predictor on each sample
+stream, PA(z) on the plant's V(y) and PM(z) on the model's Vm(ym) (Figs. 6-7, 6-17), and
+this class does the same: both streams keep their samples, each is extrapolated or
+interpolated, and em^ = PA - PM.  For interpolation each stream gets the same a priori
+future point r(t+P) (the reference is the only future value known; the Smith loop makes
+both the plant and the model follow it).  Because both predictors are the same linear
+operator on the same sample times, PA(y) - PM(ym) equals the prediction of the residual
+stream itself (with future residual 0 for interpolation) to rounding; the two-stream form
+is kept because it is the text's and it lets the recorder show both predicted paths.
+
+**Model input corrector** (``corrector_gain`` = Kp2 in V/mm, Fig. 6-13/6-17): the model
+is driven by um = u + Kp2 * em^, pulling the model output towards the plant.
+
+On the 2-D table each axis has its own model copy; the vision error vector in the
+display frame is decomposed into axis errors through the nominal (orthogonal, unit-lead)
+kinematics, i.e. its x and y components, as the dissertation does.
+
+Examples
+--------
+With an exact model and every-cycle, undelayed feedback the Smith feedback is the
+measurement itself, so the controller is plain PI:
+
+>>> import numpy as np
+>>> from twin.lti import EQ_5_1
+>>> from twin.timing import Measurement
+>>> sp = SmithPredictor(EQ_5_1, path_prediction="zoh")
+>>> sp.reset(np.zeros(2))
+>>> y = sp.estimate(0, [Measurement(0, 0, np.array([1e-6, 0.0]))])
+>>> y.tolist()
+[1e-06, 0.0]
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from ..lti import DiscreteTF
+from .feedback import FeedbackEstimator
+from .path_prediction import (EXTRAPOLATION_ORDER, INTERPOLATION_ORDER, lagrange_weights,
+                              samples_needed)
+
+__all__ = ["SmithPredictor"]
+
+
+class SmithPredictor(FeedbackEstimator):
+    """Model + held or predicted residual, optionally with the model input corrector.
+
+    Parameters
+    ----------
+    model : DiscreteTF
+        The model of one axis in mm per V (copied once per axis).
+    path_prediction : str
+        ``zoh``, ``foh``, ``soh``, ``toh``, ``interp1``, ``interp2`` or ``interp3``.
+    corrector_gain_v_per_mm : float
+        Kp2 of the model input corrector; 0 for none.
+    reference_m : ndarray (n, 2), optional
+        The a priori reference at every cycle (needed by interpolation).
+    delay_cycles, interval_cycles : int
+        The vision timing, used only to place the interpolation's future point and to
+        bound how far a prediction may run past its data when samples are lost.
+    n_axes : int
+    """
+
+    def __init__(self, model: DiscreteTF, path_prediction: str = "zoh", corrector_gain_v_per_mm: float = 0.0,
+                 reference_m: np.ndarray | None = None, delay_cycles: int = 0, interval_cycles: int = 1,
+                 n_axes: int = 2):
+        samples_needed(path_prediction)           # validates the name
+        self.path_prediction = path_prediction
+        self.interpolating = path_prediction in INTERPOLATION_ORDER
+        self.n_samples = samples_needed(path_prediction)
+        if self.interpolating and reference_m is None:
+            raise ValueError("interpolation needs the a priori reference")
+        self.kp2 = float(corrector_gain_v_per_mm)
+        self.reference_mm = None if reference_m is None else np.asarray(reference_m, dtype=float) * 1e3
+        self.delay = int(delay_cycles)
+        self.interval = max(1, int(interval_cycles))
+        self.horizon = max(self.delay, self.interval)     # P in Y(t+P)
+        self.n_axes = n_axes
+        self.model = model
+        self.models = [model.copy() for _ in range(n_axes)]
+        self.reset(np.zeros(n_axes))
+
+    @classmethod
+    def from_scenario(cls, s, model: DiscreteTF, reference: np.ndarray) -> "SmithPredictor":
+        """Build from a scenario's ``[controller]`` and ``[sensor]`` keys."""
+        c = s.controller
+        pp = "zoh" if c.kind == "smith" else c.path_prediction
+        return cls(model, pp, c.corrector_gain, reference, s.delay_cycles, s.interval)
+
+    # -- FeedbackEstimator -------------------------------------------------------------
+
+    def reset(self, position_m) -> None:
+        """Start every axis model at rest at ``position_m`` with no samples and no residual."""
+        pos_mm = np.asarray(position_m, dtype=float) * 1e3
+        for m, p in zip(self.models, pos_mm):
+            m.reset(float(p))
+        self._ym_hist = np.full((1024, self.n_axes), np.nan)
+        keep = max(self.n_samples, 1)
+        self._t = deque(maxlen=keep)          # node times (cycles)
+        self._plant = deque(maxlen=keep)      # PA's stream: measured positions, mm
+        self._model = deque(maxlen=keep)      # PM's stream: model outputs at capture, mm
+        self._latest_release = None
+        self.residual_mm = np.zeros(self.n_axes)          # em^(k)
+        self.predicted_plant_mm = np.full(self.n_axes, np.nan)   # PA(k)
+        self.predicted_model_mm = np.full(self.n_axes, np.nan)   # PM(k)
+        self.model_output_mm = pos_mm.copy()
+
+    def estimate(self, k: int, released: list) -> np.ndarray:
+        ym = np.array([m.output for m in self.models])
+        self.model_output_mm = ym
+        self._record(k, ym)
+        for meas in released:
+            self._add_sample(meas)
+        self.residual_mm = self._predict_residual(k)
+        return (ym + self.residual_mm) * 1e-3
+
+    def after_control(self, k: int, voltage_v) -> None:
+        um = np.asarray(voltage_v, dtype=float) + self.kp2 * self.residual_mm
+        for m, u in zip(self.models, um):
+            m.step(float(u))
+
+    # -- internals ---------------------------------------------------------------------
+
+    def _record(self, k: int, ym: np.ndarray) -> None:
+        if k >= len(self._ym_hist):
+            grow = np.full((max(len(self._ym_hist), k + 1), self.n_axes), np.nan)
+            self._ym_hist = np.vstack([self._ym_hist, grow])
+        self._ym_hist[k] = ym
+
+    def _add_sample(self, meas) -> None:
+        c = int(meas.capture_cycle)
+        if not meas.valid or c < 0 or c >= len(self._ym_hist):
+            return
+        ym_c = self._ym_hist[c]
+        y_c = np.asarray(meas.position_m, dtype=float) * 1e3
+        if not (np.all(np.isfinite(ym_c)) and np.all(np.isfinite(y_c))):
+            return
+        t = c if self.interpolating else int(meas.release_cycle)
+        if self._t and t <= self._t[-1]:
+            return                           # out of order or duplicate: keep the newest only
+        self._t.append(t)
+        self._plant.append(y_c[: self.n_axes])
+        self._model.append(ym_c)
+        self._latest_release = int(meas.release_cycle)
+
+    def _predict_residual(self, k: int) -> np.ndarray:
+        n = len(self._t)
+        if n == 0:
+            return np.zeros(self.n_axes)
+        if self.n_samples == 1 and not self.interpolating:     # ZOH: the held residual
+            self.predicted_plant_mm = self._plant[-1]
+            self.predicted_model_mm = self._model[-1]
+            return self._plant[-1] - self._model[-1]
+        t = np.array(self._t, dtype=float)
+        plant = np.array(self._plant)
+        model = np.array(self._model)
+        if self.interpolating:
+            t_f = self._latest_release + self.horizon
+            r_f = self.reference_mm[min(t_f, len(self.reference_mm) - 1), : self.n_axes]
+            nodes = np.append(t, float(t_f))
+            plant = np.vstack([plant, r_f])
+            model = np.vstack([model, r_f])
+            t_eval = min(float(k), float(t_f))
+        else:
+            nodes = t
+            # never run a prediction more than one interval past its data (lost frames)
+            t_eval = min(float(k), t[-1] + self.interval)
+        w = lagrange_weights(nodes, t_eval)
+        self.predicted_plant_mm = w @ plant       # PA(z)
+        self.predicted_model_mm = w @ model       # PM(z)
+        return self.predicted_plant_mm - self.predicted_model_mm
+
+    @property
+    def label(self) -> str:
+        return self.path_prediction + ("+corrector" if self.kp2 > 0 else "")

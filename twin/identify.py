@@ -1,0 +1,138 @@
+"""System identification of the twin, as the dissertation did its motor (ch. 5, p.60).
+
+Stimulus: a sine sweep 0.01-10 Hz, 20 V peak-to-peak, sampled at 2 ms, open loop on one
+axis; output: the axis position in mm (the encoder, as on the hardware).  An ARX model
+with an integrator and Eq. 5.1's numerator form, z^-2 b (z^2 + 2 z + 1) / ((z - 1)(z - p)),
+is fitted by least squares and compared with Eq. 5.1.
+
+At 0.01 Hz and 10 V a 3.5 mm/s/V drive travels metres, so, like a motor on a test
+bench, the sweep runs with the guideway end stops removed.
+
+The fitted model is what the Smith predictor uses on the MuJoCo plant; it is cached per
+drive/friction configuration in ``~/.cache/twin`` so a run does not repeat the sweep.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .lti import EQ_5_1, ArxFit, DiscreteTF, fit_arx
+from .scenario import MachineConfig, Scenario
+
+__all__ = ["sweep_stimulus", "IdentificationReport", "identify", "identified_model", "format_report"]
+
+# Eq. 5.1 tolerances the twin is calibrated to (issue: pole +-0.02, velocity gain +-15 %)
+POLE_TOLERANCE = 0.02
+GAIN_TOLERANCE = 0.15
+
+
+def sweep_stimulus(duration_s: float = 120.0, f0_hz: float = 0.01, f1_hz: float = 10.0,
+                   amplitude_v: float = 10.0, dt: float = 0.002) -> np.ndarray:
+    """Exponential sine sweep (equal time per decade), the dissertation's stimulus."""
+    t = np.arange(int(round(duration_s / dt))) * dt
+    k = np.log(f1_hz / f0_hz) / duration_s
+    phase = 2 * np.pi * f0_hz * (np.exp(k * t) - 1.0) / k
+    return amplitude_v * np.sin(phase)
+
+
+@dataclass
+class IdentificationReport:
+    fit: ArxFit
+    validation_rms_mm: float      # free-run model vs twin on a second, different sweep
+    velocity_gain_mm_s_v: float
+    mechanical_pole: float
+    within_tolerance: bool
+
+    @property
+    def model(self) -> DiscreteTF:
+        return self.fit.model
+
+
+def _open_loop_response(machine: MachineConfig, u: np.ndarray, dt: float) -> np.ndarray:
+    from .table import XYTable  # noqa: PLC0415 - keeps this module importable without MuJoCo
+    table = XYTable(dataclasses.replace(machine, friction_schedule=[]), dt)
+    table.remove_end_stops()
+    table.reset([0.0, 0.0])
+    y = np.empty(len(u))
+    volts = np.zeros(2)
+    for k, uk in enumerate(u):
+        y[k] = table.encoder_position_m()[0]
+        volts[0] = uk
+        table.step(volts)
+    return y * 1e3
+
+
+def identify(machine: MachineConfig | None = None, duration_s: float = 120.0, dt: float = 0.002) -> IdentificationReport:
+    """Sweep the twin's X axis, fit the ARX model, validate on a second sweep."""
+    machine = machine or MachineConfig()
+    u = sweep_stimulus(duration_s, dt=dt)
+    y = _open_loop_response(machine, u, dt)
+    fit = fit_arx(u, y, na=2, nb=3, delay=2, dt=dt, integrator=True, symmetric_numerator=True)
+    # validation on a sweep the fit has not seen (downward, shorter): a free-run residual
+    u_val = sweep_stimulus(duration_s / 2, f0_hz=10.0, f1_hz=0.05, dt=dt)
+    y_val = _open_loop_response(machine, u_val, dt)
+    y_model = fit.model.simulate(u_val, y0=y_val[0])
+    val = float(np.sqrt(np.mean((y_model - y_val) ** 2)))
+    gain = fit.model.velocity_gain()
+    pole = float(np.real(fit.model.poles()[-1]))
+    ref_gain = EQ_5_1.velocity_gain()
+    ok = abs(pole - 0.889583) <= POLE_TOLERANCE and abs(gain / ref_gain - 1) <= GAIN_TOLERANCE
+    return IdentificationReport(fit, val, gain, pole, ok)
+
+
+def format_report(rep: IdentificationReport) -> str:
+    g = EQ_5_1
+    lines = [
+        "ARX fit of the twin (sine sweep 0.01-10 Hz, 20 V p-p, T = 2 ms, X axis, position in mm)",
+        f"  twin     G(z) = {rep.model.describe()}",
+        f"  Eq. 5.1  G(z) = {g.describe()}",
+        "",
+        f"  {'':28s}{'twin':>12s}{'Eq. 5.1':>12s}{'tolerance':>14s}",
+        f"  {'mechanical pole':28s}{rep.mechanical_pole:12.4f}{0.889583:12.4f}{'+-0.02':>14s}",
+        f"  {'integrator pole':28s}{abs(rep.model.poles()[0]):12.4f}{abs(g.poles()[0]):12.4f}{'':>14s}",
+        f"  {'velocity gain (mm/s/V)':28s}{rep.velocity_gain_mm_s_v:12.3f}{g.velocity_gain():12.3f}{'+-15 %':>14s}",
+        f"  {'time constant (ms)':28s}{-2.0 / np.log(rep.mechanical_pole):12.1f}{-2.0 / np.log(0.889583):12.1f}",
+        f"  {'one-step residual RMS (mm)':28s}{rep.fit.residual_rms:12.2e}",
+        f"  {'free-run RMS, fit sweep (mm)':28s}{rep.fit.simulation_rms:12.3f}",
+        f"  {'validation RMS (mm)':28s}{rep.validation_rms_mm:12.3f}{0.09:12.2f}{'(sw; hw 0.11)':>14s}",
+        "",
+        "  within Eq. 5.1 tolerances: " + ("yes" if rep.within_tolerance else "NO"),
+    ]
+    return "\n".join(lines)
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("TWIN_CACHE", Path.home() / ".cache" / "twin"))
+
+
+def identified_model(s: Scenario) -> DiscreteTF:
+    """The model ``twin identify`` fits to this scenario's drive and lubrication (cached).
+
+    Machine *errors* (geometry) are not part of a motor model, so only the lubrication and
+    the drive offset key the cache.
+    """
+    machine = MachineConfig(friction=s.machine.friction)
+    from .machine_errors import FRICTION_PRESETS, DriveParameters  # noqa: PLC0415
+    key_src = json.dumps([dataclasses.asdict(DriveParameters()), dataclasses.asdict(FRICTION_PRESETS[machine.friction]),
+                          Path(__file__).with_name("table.py").stat().st_size], sort_keys=True)
+    key = hashlib.sha1(key_src.encode()).hexdigest()[:12]
+    path = _cache_dir() / f"identified-{key}.json"
+    try:
+        d = json.loads(path.read_text())
+        return DiscreteTF(d["num"], d["den"], d["delay"], d["dt"])
+    except (OSError, ValueError, KeyError):
+        pass
+    rep = identify(machine)
+    m = rep.model
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps({"num": m.num.tolist(), "den": m.den.tolist(), "delay": m.delay, "dt": m.dt}))
+    os.replace(tmp, path)
+    return m
