@@ -21,7 +21,11 @@ import numpy as np
 from .assembly import Parts, assemble
 from .scenario import Scenario
 
-__all__ = ["RunResult", "simulate"]
+__all__ = ["RunResult", "simulate", "VIOLATION_STRIDE"]
+
+# The coupling violation is a statistic of the physics, not a signal the loop uses:
+# sampling it every 10th cycle keeps its RMS honest at a tenth of the cost.
+VIOLATION_STRIDE = 10
 
 
 @dataclass
@@ -36,7 +40,7 @@ class RunResult:
     feedback_m: np.ndarray
     voltage_v: np.ndarray
     carriage_m: np.ndarray
-    coupling_violation_m: np.ndarray | None
+    coupling_violation_m: np.ndarray | None   # every VIOLATION_STRIDE-th cycle
     measurements: np.ndarray          # sensor log rows (see Sensor.log)
     wall_time_s: float
     interrupted: bool = False
@@ -73,7 +77,7 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
     fb = np.empty((n, 2))
     u_log = np.empty((n, 2))
     carriage = np.empty((n, 2))
-    viol = np.empty((n, 6)) if has_violation else None
+    viol = np.empty(((n + VIOLATION_STRIDE - 1) // VIOLATION_STRIDE, 6)) if has_violation else None
     has_carriage = hasattr(plant, "carriage_position_m")
     done = 0
     interrupted = False
@@ -88,8 +92,8 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
             u_log[k] = u
             if has_carriage:
                 carriage[k] = plant.carriage_position_m()
-            if has_violation:
-                viol[k] = plant.coupling_violation_m()
+            if has_violation and k % VIOLATION_STRIDE == 0:
+                viol[k // VIOLATION_STRIDE] = plant.coupling_violation_m()
             plant.step(u)
             done = k + 1
             if progress is not None and (done % 500 == 0 or done == n):
@@ -101,7 +105,7 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
     return RunResult(
         scenario=s, t_s=np.arange(m) * dt, reference_m=ref[:m].copy(), true_m=true[:m], encoder_m=enc[:m],
         feedback_m=fb[:m], voltage_v=u_log[:m], carriage_m=carriage[:m] if has_carriage else true[:m],
-        coupling_violation_m=viol[:m] if has_violation else None,
+        coupling_violation_m=viol[:(m + VIOLATION_STRIDE - 1) // VIOLATION_STRIDE] if has_violation else None,
         measurements=sensor.log_array(), wall_time_s=wall, interrupted=interrupted,
         sensor_stats={"frames": sensor.frames, "lost_frames": sensor.lost_frames},
         model=p.model,

@@ -119,9 +119,11 @@ def predicted_true_position(machine, screw_m, t_s: float = 0.0, nut_offset_m=(0.
     ``nut_offset_m`` is the carriage's position inside the backlash, per axis.
     """
     screw = np.asarray(screw_m, dtype=float)
-    c = lead_polycoef(machine, t_s)
-    qx = c[0] + c[1] * screw[..., 0] + nut_offset_m[0]
-    qy = c[0] + c[1] * screw[..., 1] + nut_offset_m[1]
+    travel = machine.travel_mm * 1e-3
+    eps = thermal_strain(machine, np.asarray(t_s, dtype=float))   # vectorised lead_polycoef
+    c0, c1 = eps * travel / 2.0, 1.0 + machine.lead_error_um * 1e-6 / travel + eps
+    qx = c0 + c1 * screw[..., 0] + nut_offset_m[0]
+    qy = c0 + c1 * screw[..., 1] + nut_offset_m[1]
     b = bow_polycoef(machine)[2]
     axis = y_guideway_axis(machine)
     x = qx + axis[0] * qy + b * qy ** 2   # y carriage's bow is along x

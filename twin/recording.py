@@ -25,15 +25,16 @@ Entity paths (units in the names; time on the timeline ``sim_time``, seconds)::
     xy/true_magnified                         reference + error_gain * (true - reference)
     xy/measured                               valid vision measurements, Points2D (mm)
     xy/tool, xy/target                        moving markers (mm)
-    vision/measured/{x,y}_mm                  measurement at its capture time
-    vision/released/{x,y}_mm                  the same value at its release time
+    vision/measured/{x,y}_mm                  measurement at its capture time    (sensor != encoder)
+    vision/released/{x,y}_mm                  the same value at its release time (if within the run)
     vision/error_um                           |measured - true at capture|, at capture time
+    vision/lost                               1 at the capture time of each lost measurement
     vision/timing/capture_time_s              capture stamp of each measurement, at release
     vision/timing/release_time_s              release time (= sim_time), at release
     vision/timing/delay_ms                    release - capture, at release
     lcd/texture                               the LCD texture image (if given)
-    compare/<label>/planar_error_um, compare/<label>/{x,y}_mm   for each extra run
-    xy/compare/<label>                        its true XY path
+    compare/planar_error_um/<slug>, compare/{x,y}_mm/<slug>   each compared run (slug: entity_slug)
+    xy/compare/<slug>                         its true XY path
     info                                      TextDocument: scenario, controller, flags
 
 Examples
@@ -203,8 +204,7 @@ def build_blueprint(*, has_vision: bool = False, has_camera: bool = False, has_l
                                           name="measured at capture / release (mm)"))
         tabs.insert(2, rrb.TimeSeriesView(origin="vision/error_um", name="measurement error (um)"))
     if compare_labels:
-        series.append(rrb.TimeSeriesView(origin="compare", contents="compare/*/planar_error_um",
-                                         name="planar error by controller (um)"))
+        series.append(rrb.TimeSeriesView(origin="compare/planar_error_um", name="planar error by controller (um)"))
     series.append(rrb.Tabs(*tabs))
     right = []
     if has_camera:
@@ -240,8 +240,9 @@ def write_recording(result: RunResult, path, camera_frames: Iterable | None = No
         The LCD texture (HxW or HxWx3 uint8): one image (static) or images over time.
     extra_paths : dict of label -> RunResult, optional
         Further runs of the same scenario (``twin compare``): their true paths and planar
-        errors under ``compare/<slug>`` and ``xy/compare/<slug>``.  The main run appears there
-        too, under its own controller label.
+        errors under ``compare/planar_error_um/<slug>``, ``compare/{x,y}_mm/<slug>`` and
+        ``xy/compare/<slug>``.  The main run appears there
+        too, under its own controller label, unless it is one of ``extra_paths``' values.
     transform_rate_hz : float
         Rate of the 3D carriage transforms and moving markers (default 50 Hz).
     series_rate_hz : float, optional
@@ -272,13 +273,17 @@ def write_recording(result: RunResult, path, camera_frames: Iterable | None = No
                                 compare_labels=compare_labels)
 
     rec = rr.RecordingStream(application_id, send_properties=True)
+    # only simulated time: wall-clock log_time / log_tick would say when the file was written
+    rec.set_log_time_enabled(False)
+    if hasattr(rec, "set_log_tick_enabled"):
+        rec.set_log_tick_enabled(False)
     try:
         rec.save(tmp, default_blueprint=blueprint)
         _log_info(rec, result, metrics, extra)
         _log_table(rec, result, transform_rate_hz, frames)
         _log_series(rec, result, series_rate_hz)
         _log_paths(rec, result, transform_rate_hz, error_gain)
-        if len(meas):
+        if has_vision:
             _log_vision(rec, result, meas)
         if frames:
             _log_camera_frames(rec, result, frames)
@@ -429,6 +434,9 @@ def _log_vision(rec, r: RunResult, meas: np.ndarray) -> None:
                  _COLORS["released"], points=True)
     _send_scalar(rec, "vision/timing/delay_ms", t_rel[out], (t_rel[out] - t_cap[out]) * 1e3, "delay (ms)",
                  (120, 120, 120), points=True)
+    if (~valid).any():
+        _send_scalar(rec, "vision/lost", t_cap[~valid], np.ones(int((~valid).sum())), "target lost @ capture",
+                     (0, 0, 0), points=True)
     if valid.any():
         rec.log("xy/measured", rr.Points2D(meas[valid, 2:4] * 1e3, colors=[_COLORS["measured"]], radii=_UI_POINT),
                 static=True)
@@ -468,7 +476,11 @@ def _log_lcd(rec, r: RunResult, lcd) -> None:
 
 
 def _log_compare(rec, r: RunResult, extra: dict[str, RunResult], rate_hz: float | None) -> None:
-    runs = {r.scenario.controller_label: r, **extra}
+    runs: dict[str, RunResult] = {}
+    if not any(run is r for run in extra.values()):
+        label = r.scenario.controller_label
+        runs[label if label not in extra else f"{label} (main)"] = r
+    runs.update(extra)
     used: set[str] = set()
     for k, (label, run) in enumerate(runs.items()):
         slug = entity_slug(label)
@@ -481,8 +493,8 @@ def _log_compare(rec, r: RunResult, extra: dict[str, RunResult], rate_hz: float 
         idx = _decimate(run.n, run.scenario.control_period_s, rate_hz)
         t = run.t_s[idx]
         err = np.linalg.norm(run.reference_m[idx] - run.true_m[idx], axis=1) * 1e6
-        _send_scalar(rec, f"compare/{slug}/planar_error_um", t, err, label, color)
+        _send_scalar(rec, f"compare/planar_error_um/{slug}", t, err, label, color)
         for i, a in enumerate("xy"):
-            _send_scalar(rec, f"compare/{slug}/{a}_mm", t, run.true_m[idx, i] * 1e3, f"{label} {a}", color)
+            _send_scalar(rec, f"compare/{a}_mm/{slug}", t, run.true_m[idx, i] * 1e3, f"{label} {a}", color)
         rec.log(f"xy/compare/{slug}", rr.LineStrips2D([_strip2d(run.true_m)], colors=[color], radii=_UI_LINE,
                                                       labels=[label]), static=True)

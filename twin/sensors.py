@@ -75,9 +75,15 @@ class Sensor:
             self.lost_frames += not ok
             self._frames.append((pos, ok, plant.true_position_m()))
             if s.closes_measurement(k):
-                good = [p for p, v, _ in self._frames if v]
-                truth = np.mean([t for _, _, t in self._frames], axis=0)
-                pos = np.mean(good, axis=0) if good else np.full(2, np.nan)
+                if len(self._frames) == 1:  # the common case, without numpy reductions
+                    pos, ok, truth = self._frames[0]
+                    good = [pos] if ok else []
+                else:
+                    good = [p for p, v, _ in self._frames if v]
+                    truth = np.mean([t for _, _, t in self._frames], axis=0)
+                    pos = np.mean(good, axis=0) if good else None
+                if not good:
+                    pos = np.full(2, np.nan)
                 s.submit(k, pos, bool(good))
                 self.log.append((s.stamp_cycle(k), k + s.delay_cycles, *pos, *truth, bool(good)))
                 self._frames.clear()

@@ -68,6 +68,7 @@ class XYTable:
             raise ValueError(f"control period {control_period_s} s is not a multiple of the physics step {m.opt.timestep} s")
         self.control_period_s = control_period_s
         self.encoder_count_m = self.drive.lead_m / (4 * encoder_lines)
+        self._counts_per_m = 1.0 / self.encoder_count_m
 
         def jid(name):
             return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
@@ -79,6 +80,7 @@ class XYTable:
         self._q = {f"{a}_{j}": m.jnt_qposadr[jid(f"{a}_{j}")]
                    for a in AXES for j in ("rotor", "nut", "carriage", "straightness")}
         self._dof = {k: m.jnt_dofadr[jid(k)] for k in self._q}
+        self._qa = {j: np.array([self._q[f"{a}_{j}"] for a in AXES]) for j in ("rotor", "nut", "carriage", "straightness")}
         self._eq_lead = [eid(f"{a}_lead") for a in AXES]
         self._eq_rigid = [eid(f"{a}_nut_rigid") for a in AXES]
         self._eq_bow = [eid(f"{a}_bow") for a in AXES]
@@ -123,7 +125,7 @@ class XYTable:
         m.jnt_axis[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "y_straightness")] = (s[1], -s[0], 0.0)
         for eq in self._eq_bow:
             m.eq_data[eq, :5] = bow_polycoef(mc)
-        half_play = 0.5 * mc.backlash_um * 1e-6
+        half_play = self._half_play = 0.5 * mc.backlash_um * 1e-6
         for eq, ten in zip(self._eq_rigid, self._tendon):
             rigid = half_play <= 0.0
             m.eq_active0[eq] = rigid
@@ -168,6 +170,7 @@ class XYTable:
             d.qpos[self._q[f"{a}_carriage"]] = nut
             d.qpos[self._q[f"{a}_straightness"]] = bow[2] * nut ** 2
         mujoco.mj_forward(m, d)
+        self._encoder = None
 
     @property
     def time_s(self) -> float:
@@ -186,6 +189,7 @@ class XYTable:
         # mj_step leaves positions of bodies/sites at the start of its last substep; bring
         # them to the integrated state so truth and encoder refer to the same instant
         mujoco.mj_kinematics(self.model, d)
+        self._encoder = None
 
     # -- readings -----------------------------------------------------------------------
     def true_position_m(self) -> np.ndarray:
@@ -194,32 +198,30 @@ class XYTable:
 
     def screw_position_m(self) -> np.ndarray:
         """Each rotor's angle x nominal lead / 2 pi, unquantised."""
-        q = self.data.qpos
-        return np.array([q[self._q["x_rotor"]], q[self._q["y_rotor"]]])
+        return self.data.qpos[self._qa["rotor"]]
 
     def encoder_position_m(self) -> np.ndarray:
         """What the encoders + nominal kinematics believe the tool position is."""
-        return np.round(self.screw_position_m() / self.encoder_count_m) * self.encoder_count_m
+        if self._encoder is None:  # read once per control period (loop and sensor both ask)
+            self._encoder = np.rint(self.data.qpos[self._qa["rotor"]] * self._counts_per_m) * self.encoder_count_m
+        return self._encoder
 
     def carriage_position_m(self) -> np.ndarray:
         """The carriages' joint coordinates along their own guideways (for drawing)."""
-        q = self.data.qpos
-        return np.array([q[self._q["x_carriage"]], q[self._q["y_carriage"]]])
+        return self.data.qpos[self._qa["carriage"]]
 
     def coupling_violation_m(self) -> np.ndarray:
-        """How far each soft coupling is from exact, per axis: lead, nut link, bow.
+        """How far each soft coupling is from exact: x/y lead, x/y nut link, x/y bow (m).
 
         Nut link: with backlash, how far the carriage sits outside the play; without it,
         carriage - nut.
         """
         q, m = self.data.qpos, self.model
+        rotor, nut, carriage, bow = (q[self._qa[j]] for j in ("rotor", "nut", "carriage", "straightness"))
+        lead = m.eq_data[self._eq_lead, :2]
         out = np.empty(6)
-        for i, a in enumerate(AXES):
-            c = m.eq_data[self._eq_lead[i], :2]
-            out[i] = q[self._q[f"{a}_nut"]] - (c[0] + c[1] * q[self._q[f"{a}_rotor"]])
-            gap = q[self._q[f"{a}_carriage"]] - q[self._q[f"{a}_nut"]]
-            half = 0.5 * self.machine.backlash_um * 1e-6
-            out[2 + i] = gap if half <= 0 else np.sign(gap) * max(0.0, abs(gap) - half)
-            b = m.eq_data[self._eq_bow[i], 2]
-            out[4 + i] = q[self._q[f"{a}_straightness"]] - b * q[self._q[f"{a}_carriage"]] ** 2
+        out[0:2] = nut - (lead[:, 0] + lead[:, 1] * rotor)
+        gap = carriage - nut
+        out[2:4] = gap if self._half_play <= 0 else np.sign(gap) * np.maximum(0.0, np.abs(gap) - self._half_play)
+        out[4:6] = bow - m.eq_data[self._eq_bow, 2] * carriage ** 2
         return out

@@ -48,8 +48,10 @@ class PILaw:
         """Voltage for this cycle from the error (m) plus any feedforward (V)."""
         trial = self.integral + self.ki_dt * error_m
         u = self.kc * error_m + trial + feedforward_v
-        saturated = np.abs(u) > self.limit
-        winding = saturated & (np.sign(u) == np.sign(error_m))
-        self.integral = np.where(winding, self.integral, trial)
-        u = self.kc * error_m + self.integral + feedforward_v
+        # integrate only where the output is inside the limit or the error pulls it back
+        winding = (u * error_m > 0.0) & (np.abs(u) > self.limit)
+        if winding.any():
+            trial[winding] = self.integral[winding]
+            u = self.kc * error_m + trial + feedforward_v
+        self.integral = trial
         return np.clip(u, -self.limit, self.limit)

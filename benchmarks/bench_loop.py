@@ -1,0 +1,52 @@
+"""Cost of the whole loop against bare physics, for the default encoder scenario.
+
+Both are measured in this run on this machine: the bare loop is ``mj_step`` over the
+same number of physics steps on the same compiled model, with nothing else.
+"""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+
+from twin.assembly import assemble
+from twin.loop import simulate
+from twin.scenario import load_scenario
+
+
+def measure(duration_s: float = 10.0, repeats: int = 3) -> dict:
+    s = load_scenario("default", [f"run.duration_s={duration_s}"])
+    best_loop = float("inf")
+    for _ in range(repeats):
+        parts = assemble(s)
+        t0 = time.perf_counter()
+        simulate(s, parts=parts)
+        best_loop = min(best_loop, time.perf_counter() - t0)
+    table = assemble(s).plant
+    m, d = table.model, table.data
+    n = s.n_cycles
+    best_bare = float("inf")
+    for _ in range(repeats):
+        table.reset([0.0, 0.0])
+        t0 = time.perf_counter()
+        for _ in range(n):
+            mujoco.mj_step(m, d, nstep=table.n_substeps)
+        best_bare = min(best_bare, time.perf_counter() - t0)
+    return {"simulated_s": duration_s, "physics_steps": n * table.n_substeps, "loop_s": best_loop,
+            "bare_mj_step_s": best_bare, "real_time_factor": duration_s / best_loop,
+            "loop_over_bare": best_loop / best_bare}
+
+
+def main() -> dict:
+    r = measure()
+    print("loop benchmark: default encoder scenario (10 s, 500 Hz control, "
+          f"{r['physics_steps']} physics steps)")
+    print(f"  whole loop         {r['loop_s'] * 1e3:8.1f} ms   real-time factor {r['real_time_factor']:.1f}x")
+    print(f"  bare mj_step loop  {r['bare_mj_step_s'] * 1e3:8.1f} ms")
+    print(f"  loop / bare        {r['loop_over_bare']:8.2f}x")
+    return r
+
+
+if __name__ == "__main__":
+    main()

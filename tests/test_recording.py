@@ -1,0 +1,196 @@
+"""The rerun recording: written headless, read back, expected entities and sample counts.
+
+Read back through the SDK's reader (``rerun.chunk.RrdReader``, rerun-sdk 0.41) and, where the
+``rerun`` binary is beside the interpreter, checked with ``rerun rrd verify``.
+"""
+
+from __future__ import annotations
+
+import collections
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rr = pytest.importorskip("rerun")
+from rerun.chunk import RrdReader  # noqa: E402
+
+from twin import recording  # noqa: E402
+from twin.loop import simulate  # noqa: E402
+from twin.recording import CAMERA_ENTITY, entity_slug, write_recording  # noqa: E402
+from twin.scenario import load_scenario  # noqa: E402
+
+SHORT = ["run.duration_s=2", "run.warmup_s=0.5"]
+VISION = SHORT + ['sensor.kind="emulated"', "sensor.delay_ms=100", "sensor.interval_cycles=50"]
+
+
+@pytest.fixture(scope="module")
+def encoder_run():
+    return simulate(load_scenario("default", SHORT))
+
+
+@pytest.fixture(scope="module")
+def vision_run():
+    return simulate(load_scenario("default", VISION))
+
+
+@pytest.fixture(autouse=True)
+def strict_rerun():
+    """Rerun only warns on a malformed archetype by default; make it an error here."""
+    was = rr.strict_mode()
+    rr.set_strict_mode(True)
+    yield
+    rr.set_strict_mode(was)
+
+
+def read_rows(path: Path) -> tuple[dict[str, int], dict[str, int], list[str]]:
+    """(temporal rows per entity, static rows per entity, blueprint view origins)."""
+    reader = RrdReader(str(path))
+    assert len(reader.recordings()) == 1
+    temporal, static = collections.Counter(), collections.Counter()
+    for chunk in reader.stream().to_chunks():
+        (static if chunk.is_static else temporal)[chunk.entity_path] += chunk.num_rows
+        if not chunk.is_static:
+            assert chunk.timeline_names == ["sim_time"], (chunk.entity_path, chunk.timeline_names)
+    (bp,) = reader.blueprints()
+    origins = []
+    for chunk in reader.stream(store=bp).to_chunks():
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:space_origin" in batch.schema.names:
+            origins += [o[0] for o in batch.column("ViewBlueprint:space_origin").to_pylist()]
+    return dict(temporal), dict(static), origins
+
+
+def rerun_cli() -> str | None:
+    exe = Path(sys.executable).with_name("rerun")
+    return str(exe) if exe.exists() else shutil.which("rerun")
+
+
+def test_encoder_run_entities_counts_and_blueprint(encoder_run, tmp_path):
+    r = encoder_run
+    out = write_recording(r, tmp_path / "run.rrd")
+    assert out == tmp_path / "run.rrd" and out.stat().st_size > 0
+    assert not list(tmp_path.glob("*.tmp"))
+    temporal, static, origins = read_rows(out)
+    n = r.n
+    assert n == 1000
+    for a in "xy":
+        for key in ("reference", "true", "encoder", "feedback"):
+            assert temporal[f"/position/{a}/{key}_mm"] == n
+        assert temporal[f"/voltage/{a}_v"] == n
+    for key in ("planar_um", "encoder_believed_um", "x_um", "y_um"):
+        assert temporal[f"/error/{key}"] == n
+    # 3D transforms at 50 Hz on a 500 Hz loop: every 10th cycle
+    n3d = len(range(0, n, 10)) + 1     # + the last cycle
+    assert temporal["/world/table/x_carriage"] == n3d
+    assert temporal["/world/table/x_carriage/y_carriage"] == n3d
+    assert temporal["/xy/tool"] == temporal["/xy/target"] == n3d
+    for e in ("/world/table/base", "/world/table/lcd/screen", "/world/table/x_carriage",
+              "/world/table/x_carriage/y_carriage", "/" + CAMERA_ENTITY, "/world/paths/reference",
+              "/world/paths/true", "/xy/reference", "/xy/true", "/xy/true_magnified", "/info"):
+        assert static.get(e, 0) >= 1, e
+    # an encoder run has no vision measurements, camera frames or compare entities
+    assert not any(e.startswith(("/vision", "/compare", "/lcd")) for e in temporal | static)
+    assert {"world", "xy", "position/x", "position/y", "error", "voltage", "info"} <= set(origins)
+    assert CAMERA_ENTITY not in origins
+
+
+def test_vision_camera_lcd_and_compare(vision_run, encoder_run, tmp_path):
+    r = vision_run
+    meas = r.measurements
+    n_meas = len(meas)
+    assert n_meas == 20
+    n_released = int((meas[:, 1] < r.n).sum())
+    rng = np.random.default_rng(0)
+    frames = [(int(c), rng.integers(0, 255, (48, 64), dtype=np.uint8), None if i == 3 else (31.5, 23.5))
+              for i, c in enumerate(meas[:, 0])]
+    frames[5] = (frames[5][0], rng.integers(0, 255, (48, 64, 3), dtype=np.uint8), (10.0, 12.0))
+    lcd = np.zeros((128, 128, 3), np.uint8)
+    label = "modified-smith/interp2+corrector"
+    out = write_recording(r, tmp_path / "vision.rrd", camera_frames=frames, lcd_texture=lcd,
+                          extra_paths={label: encoder_run}, metrics={"rms_planar_error_um": 1.0})
+    temporal, static, origins = read_rows(out)
+    for a in "xy":
+        assert temporal[f"/vision/measured/{a}_mm"] == n_meas
+        assert temporal[f"/vision/released/{a}_mm"] == n_released
+    assert temporal["/vision/error_um"] == n_meas
+    for key in ("capture_time_s", "release_time_s", "delay_ms"):
+        assert temporal[f"/vision/timing/{key}"] == n_released
+    assert temporal["/" + CAMERA_ENTITY + "/image"] == len(frames)
+    assert temporal["/" + CAMERA_ENTITY + "/image/detection"] == len(frames)
+    assert static["/" + CAMERA_ENTITY + "/image/centre"] == 1
+    assert static["/lcd/texture"] == 1
+    assert static["/xy/measured"] == 1
+    slug = entity_slug(label)
+    assert slug == "modified-smith_interp2_corrector"
+    for s, run in ((entity_slug(r.scenario.controller_label), r), (slug, encoder_run)):
+        assert temporal[f"/compare/planar_error_um/{s}"] == run.n
+        assert temporal[f"/compare/x_mm/{s}"] == run.n
+        assert static[f"/xy/compare/{s}"] == 1
+    assert {CAMERA_ENTITY, "lcd", "vision/timing", "compare/planar_error_um"} <= set(origins)
+    cli = rerun_cli()
+    if cli:
+        done = subprocess.run([cli, "rrd", "verify", str(out)], capture_output=True, text=True, timeout=60)
+        assert done.returncode == 0, done.stderr
+
+
+def test_vision_timing_values(vision_run, tmp_path):
+    """The capture stamps read back are the sensor's, released delay_ms later."""
+    r = vision_run
+    out = write_recording(r, tmp_path / "t.rrd")
+    reader = RrdReader(str(out))
+    dt = r.scenario.control_period_s
+    for chunk in reader.stream().to_chunks():
+        if chunk.entity_path == "/vision/timing/delay_ms" and not chunk.is_static:
+            batch = chunk.to_record_batch()
+            delays = np.array([v[0] for v in batch.column("Scalars:scalars").to_pylist()])
+            np.testing.assert_allclose(delays, 100.0, atol=1e-9)
+            t = batch.column("sim_time").to_numpy().astype("timedelta64[ns]").astype(float) * 1e-9
+            released = r.measurements[r.measurements[:, 1] < r.n, 1] * dt
+            np.testing.assert_allclose(np.sort(t), released, atol=1e-9)
+            break
+    else:
+        pytest.fail("no /vision/timing/delay_ms in the recording")
+
+
+def test_interrupted_run_keeps_what_it_had(tmp_path):
+    """Ctrl-C in the loop: the recording holds the cycles done (the loop returns them)."""
+    def stop(done, total):
+        if done >= 500:
+            raise KeyboardInterrupt
+
+    r = simulate(load_scenario("default", SHORT), progress=stop)
+    assert r.interrupted and r.n == 500
+    temporal, _, _ = read_rows(write_recording(r, tmp_path / "cut.rrd"))
+    assert temporal["/error/planar_um"] == 500
+    assert temporal["/world/table/x_carriage"] == len(range(0, 500, 10)) + 1
+
+
+def test_failed_write_leaves_no_file(encoder_run, tmp_path, monkeypatch):
+    target = tmp_path / "keep.rrd"
+    target.write_bytes(b"old")
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(recording, "_log_series", boom)
+    with pytest.raises(KeyboardInterrupt):
+        write_recording(encoder_run, target)
+    assert target.read_bytes() == b"old"          # the previous file is untouched
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_empty_run(encoder_run, tmp_path):
+    """A run interrupted before its first cycle still gives a valid, empty recording."""
+    import dataclasses
+    r = dataclasses.replace(encoder_run, t_s=encoder_run.t_s[:0], reference_m=encoder_run.reference_m[:0],
+                            true_m=encoder_run.true_m[:0], encoder_m=encoder_run.encoder_m[:0],
+                            feedback_m=encoder_run.feedback_m[:0], voltage_v=encoder_run.voltage_v[:0],
+                            carriage_m=encoder_run.carriage_m[:0], measurements=np.zeros((0, 7)),
+                            interrupted=True)
+    temporal, static, _ = read_rows(write_recording(r, tmp_path / "empty.rrd"))
+    assert not temporal
+    assert static["/world/table/base"] == 1

@@ -1,0 +1,56 @@
+"""The App. F experiment: open-loop swing and drift under four lubrication states.
+
+The dissertation drove one axis open loop with a 20 V p-p, 0.5 Hz sine and measured the
+peak-to-peak travel and the drift per period for no / light / medium / heavy lubricant
+(6 / 8 / 13 / 14 mm p-p; drift 0 / 1 / 1 / 1.5 mm per period).  An open-loop integrator
+drifts only if something is asymmetric; here it is the amplifier's offset voltage
+(``machine.drive_offset_v``, 0.1 V by default in this experiment: 1 % of the range, a
+typical untrimmed analogue drive), which friction partly hides - the more friction, the
+less drift.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .scenario import FRICTION_PRESETS, MachineConfig
+
+__all__ = ["open_loop_swing", "lubrication_table", "PUBLISHED_APP_F"]
+
+# App. F, p-p swing (mm) and drift (mm per period)
+PUBLISHED_APP_F = {"dry": (6.0, 0.0), "light": (8.0, 1.0), "medium": (13.0, 1.0), "heavy": (14.0, 1.5)}
+
+
+def open_loop_swing(friction: str, drive_offset_v: float = 0.1, periods: int = 4,
+                    amplitude_v: float = 10.0, frequency_hz: float = 0.5, dt: float = 0.002) -> tuple[float, float]:
+    """(peak-to-peak travel in mm, drift in mm per period) of the X axis, open loop."""
+    from .table import XYTable  # noqa: PLC0415
+    machine = dataclasses.replace(MachineConfig(), friction=friction, drive_offset_v=drive_offset_v)
+    table = XYTable(machine, dt)
+    table.remove_end_stops()
+    table.reset([0.0, 0.0])
+    n_period = int(round(1.0 / frequency_hz / dt))
+    t = np.arange(periods * n_period) * dt
+    u = amplitude_v * np.sin(2 * np.pi * frequency_hz * t)
+    x = np.empty(len(t))
+    volts = np.zeros(2)
+    for k, uk in enumerate(u):
+        x[k] = table.true_position_m()[0]
+        volts[0] = uk
+        table.step(volts)
+    x = x.reshape(periods, n_period) * 1e3
+    pp = float(np.mean(x.max(axis=1) - x.min(axis=1)))
+    drift = float(np.mean(np.diff(x[:, 0]))) if periods > 1 else 0.0
+    return pp, drift
+
+
+def lubrication_table(drive_offset_v: float = 0.1, periods: int = 4) -> list[dict]:
+    rows = []
+    for preset in FRICTION_PRESETS:
+        pp, drift = open_loop_swing(preset, drive_offset_v, periods)
+        pub_pp, pub_drift = PUBLISHED_APP_F[preset]
+        rows.append({"friction": preset, "pp_mm": pp, "drift_mm_per_period": drift,
+                     "published_pp_mm": pub_pp, "published_drift_mm_per_period": pub_drift})
+    return rows
