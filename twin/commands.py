@@ -1,10 +1,74 @@
-"""The higher-level ``twin`` commands (compare, reproduce, ...), registered for the CLI.
+"""The higher-level ``twin`` commands (compare, lubrication, reproduce, ...), for the CLI.
 
 EXTRA_COMMANDS maps a command name to (help, add_arguments(parser, scenario_args), run(args)).
 """
 
 from __future__ import annotations
 
+import json
+import sys
+from pathlib import Path
+
 __all__ = ["EXTRA_COMMANDS"]
 
-EXTRA_COMMANDS: dict = {}
+
+def _compare_args(q, scenario_args):
+    scenario_args(q)
+    q.add_argument("--controllers", default=None, metavar="A,B,...",
+                   help="set-ups, default encoder-pi,vision-pi,smith,modified-smith/interp2+corrector")
+    q.add_argument("--out", metavar="DIR", help="output folder (default results/compare-SCENARIO)")
+    q.add_argument("--rerun", metavar="FILE.rrd", help="also write a recording with every tool path")
+
+
+def _compare(args) -> int:
+    from .compare import DEFAULT_SETUPS, compare, format_table, plot_compare, write_csv  # noqa: PLC0415
+    from .metrics import atomic_write_text  # noqa: PLC0415
+    from .scenario import load_scenario  # noqa: PLC0415
+    from tqdm import tqdm  # noqa: PLC0415
+    s = load_scenario(args.scenario, args.set)
+    setups = [c.strip() for c in args.controllers.split(",")] if args.controllers else list(DEFAULT_SETUPS)
+    out = Path(args.out) if args.out else Path("results") / f"compare-{s.name}"
+
+    def progress(name, i, n):
+        bar = tqdm(total=s.n_cycles, desc=f"[{i + 1}/{n}] {name}", unit="cycle", unit_scale=True,
+                   leave=False, file=sys.stderr, mininterval=0.5)
+
+        def update(done, total):
+            bar.update(done - bar.n)
+            if done >= total:
+                bar.close()
+        return update
+
+    rows = compare(s, setups, progress)
+    out.mkdir(parents=True, exist_ok=True)
+    print(format_table(rows))
+    write_csv(rows, out / "compare.csv")
+    atomic_write_text(out / "compare.json", json.dumps({n: m for n, _, m in rows}, indent=2) + "\n")
+    plot_compare(rows, out / "compare.png")
+    print(f"wrote {out / 'compare.csv'}, {out / 'compare.png'}")
+    if args.rerun:
+        from .recording import write_recording  # noqa: PLC0415
+        best = min(rows[1:] or rows, key=lambda row: row[2]["rms_planar_error_um"])
+        write_recording(best[1], Path(args.rerun), extra_paths={n: r for n, r, _ in rows})
+        print(f"wrote {args.rerun} (open it with: rerun {args.rerun})")
+    return 0
+
+
+def _lubrication_args(q, scenario_args):
+    q.add_argument("--drive-offset-v", type=float, default=0.1, help="amplifier offset that makes it drift")
+
+
+def _lubrication(args) -> int:
+    from .lubrication import lubrication_table  # noqa: PLC0415
+    print("App. F: open loop, 20 V p-p 0.5 Hz sine on X, per lubrication state")
+    print(f"{'friction':10s}{'p-p mm':>10s}{'published':>11s}{'drift mm/period':>17s}{'published':>11s}")
+    for r in lubrication_table(args.drive_offset_v):
+        print(f"{r['friction']:10s}{r['pp_mm']:10.2f}{r['published_pp_mm']:11.1f}"
+              f"{r['drift_mm_per_period']:17.3f}{r['published_drift_mm_per_period']:11.1f}")
+    return 0
+
+
+EXTRA_COMMANDS: dict = {
+    "compare": ("one scenario under several controller set-ups", _compare_args, _compare),
+    "lubrication": ("App. F: open-loop swing and drift per lubrication state", _lubrication_args, _lubrication),
+}

@@ -1,0 +1,117 @@
+"""One scenario under several controller set-ups: one table, one plot, one recording.
+
+A set-up is named like ``metrics.json``'s controller field, plus the sensor:
+
+- ``encoder-pi``: PI on the encoders + nominal kinematics (the classic path);
+- ``vision-pi``: PI on the held vision measurement (the scenario's sensor);
+- ``smith``: Smith predictor, ZOH residual, on vision;
+- ``modified-smith/interp2+corrector`` (any prediction, with or without ``+corrector``).
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from .errors import UsageError
+from .scenario import PATH_PREDICTIONS, Scenario
+
+__all__ = ["setup_overrides", "compare", "format_table", "plot_compare", "DEFAULT_SETUPS"]
+
+DEFAULT_SETUPS = ("encoder-pi", "vision-pi", "smith", "modified-smith/interp2+corrector")
+
+
+def setup_overrides(name: str, s: Scenario) -> dict:
+    """Scenario sections to change for the set-up ``name`` (see the module doc)."""
+    vision_kind = s.sensor.kind if s.sensor.kind != "encoder" else "emulated"
+    gain = s.controller.corrector_gain or 1.0
+    if name == "encoder-pi":
+        return {"sensor": {"kind": "encoder"}, "controller": {"kind": "pi", "path_prediction": "zoh", "corrector_gain": 0.0}}
+    if name == "vision-pi":
+        return {"sensor": {"kind": vision_kind}, "controller": {"kind": "pi", "path_prediction": "zoh", "corrector_gain": 0.0}}
+    corrector = name.endswith("+corrector")
+    base, _, rest = name.removesuffix("+corrector").partition("/")
+    prediction = rest or "zoh"
+    if base == "smith" and not rest:
+        return {"sensor": {"kind": vision_kind},
+                "controller": {"kind": "smith", "path_prediction": "zoh", "corrector_gain": gain if corrector else 0.0}}
+    if base == "modified-smith" and prediction in PATH_PREDICTIONS:
+        return {"sensor": {"kind": vision_kind},
+                "controller": {"kind": "modified-smith", "path_prediction": prediction,
+                               "corrector_gain": gain if corrector else 0.0}}
+    raise UsageError(f"unknown controller set-up '{name}': use encoder-pi, vision-pi, smith[+corrector] or "
+                     f"modified-smith/PREDICTION[+corrector] with PREDICTION one of {', '.join(PATH_PREDICTIONS)}")
+
+
+def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None):
+    """Run every set-up; returns a list of (name, RunResult, metrics)."""
+    from .loop import simulate  # noqa: PLC0415
+    from .metrics import compute_metrics  # noqa: PLC0415
+    runs = [(name, s.replace(**setup_overrides(name, s))) for name in setups]  # validate all first
+    out = []
+    for i, (name, sc) in enumerate(runs):
+        r = simulate(sc, progress=progress(name, i, len(runs)) if progress else None)
+        out.append((name, r, compute_metrics(r)))
+    return out
+
+
+def format_table(rows) -> str:
+    base = next((m for n, _, m in rows if n == "encoder-pi"), None)
+    head = f"{'controller set-up':36s}{'true RMS um':>12s}{'true max um':>12s}{'believed RMS':>13s}{'vision RMS':>11s}{'vs encoder':>11s}"
+    lines = [head, "-" * len(head)]
+    for name, _, m in rows:
+        v = m["vision"]["rms_measurement_error_um"] if m["vision"] else float("nan")
+        ratio = m["rms_planar_error_um"] / base["rms_planar_error_um"] if base else float("nan")
+        believed = m["encoder_believed_rms_error_um"] if name == "encoder-pi" else float("nan")
+        lines.append(f"{name:36s}{m['rms_planar_error_um']:12.2f}{m['max_planar_error_um']:12.2f}"
+                     f"{believed:13.2f}{v:11.2f}{ratio:11.2f}")
+    lines.append("true = the tool point against the display; believed = what the encoder path thinks its error is")
+    return "\n".join(lines)
+
+
+def write_csv(rows, path: Path) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["setup", "controller", "sensor", "rms_planar_error_um", "max_planar_error_um",
+                    "encoder_believed_rms_error_um", "vision_rms_measurement_error_um", "real_time_factor"])
+        for name, _, m in rows:
+            w.writerow([name, m["controller"], m["sensor"], f"{m['rms_planar_error_um']:.4f}", f"{m['max_planar_error_um']:.4f}",
+                        f"{m['encoder_believed_rms_error_um']:.4f}",
+                        f"{m['vision']['rms_measurement_error_um']:.4f}" if m["vision"] else "",
+                        f"{m['real_time_factor']:.3f}"])
+    tmp.replace(path)
+
+
+def plot_compare(rows, path: Path, magnify: float = 200.0) -> None:
+    """True tool path against the reference (error magnified) and planar error over time."""
+    import matplotlib  # noqa: PLC0415
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+    fig, (ax_path, ax_err) = plt.subplots(1, 2, figsize=(13, 5.5), gridspec_kw={"width_ratios": [1, 1.4]})
+    r0 = rows[0][1]
+    ax_path.plot(r0.reference_m[:, 0] * 1e3, r0.reference_m[:, 1] * 1e3, "k--", lw=1, label="reference")
+    for name, r, m in rows:
+        keep = r.t_s >= r.scenario.run.warmup_s
+        e = (r.true_m - r.reference_m)[keep]
+        p = r.reference_m[keep] + magnify * e
+        ax_path.plot(p[:, 0] * 1e3, p[:, 1] * 1e3, lw=1, label=f"{name} ({m['rms_planar_error_um']:.1f} um RMS)")
+        ax_err.plot(r.t_s, np.linalg.norm(r.reference_m - r.true_m, axis=1) * 1e6, lw=0.8, label=name)
+    ax_path.set_aspect("equal")
+    ax_path.set_xlabel("x (mm)")
+    ax_path.set_ylabel("y (mm)")
+    ax_path.set_title(f"true tool path, error magnified {magnify:g}x")
+    ax_path.legend(fontsize=7, loc="upper right")
+    ax_err.set_xlabel("time (s)")
+    ax_err.set_ylabel("|reference - true| (um)")
+    ax_err.set_yscale("log")
+    ax_err.axvspan(0, r0.scenario.run.warmup_s, color="0.9", label="warm-up")
+    ax_err.set_title(f"planar error of the true tool point: {r0.scenario.name}")
+    ax_err.legend(fontsize=7)
+    fig.tight_layout()
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
