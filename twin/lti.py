@@ -14,7 +14,7 @@ Examples
 >>> g = EQ_5_1
 >>> round(g.velocity_gain(), 2)         # mm/s per V
 3.46
->>> [round(abs(p), 4) for p in g.poles()]
+>>> [round(float(abs(p)), 4) for p in g.poles()]
 [1.0, 0.8896]
 """
 
