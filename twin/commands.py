@@ -68,7 +68,20 @@ def _lubrication(args) -> int:
     return 0
 
 
+def _reproduce_args(q, scenario_args):
+    q.add_argument("tables", nargs="*", metavar="TABLE", help="e.g. 5-1 6-9 (default: every simulation table)")
+    q.add_argument("--out", default="results/reproduce", metavar="DIR")
+    q.add_argument("--workers", type=int, default=2)
+    q.add_argument("--duration-s", type=float, default=None, help="simulated time per cell")
+
+
+def _reproduce(args) -> int:
+    from .reproduce import cli_main  # noqa: PLC0415
+    return cli_main(args.tables or None, args.out, workers=args.workers, duration_s=args.duration_s)
+
+
 EXTRA_COMMANDS: dict = {
+    "reproduce": ("the dissertation's simulation tables, ours beside theirs", _reproduce_args, _reproduce),
     "compare": ("one scenario under several controller set-ups", _compare_args, _compare),
     "lubrication": ("App. F: open-loop swing and drift per lubrication state", _lubrication_args, _lubrication),
 }

@@ -27,12 +27,17 @@ where em^(k) is the residual between samples:
 **Where the prediction acts.**  The dissertation puts one predictor on each sample
 stream, PA(z) on the plant's V(y) and PM(z) on the model's Vm(ym) (Figs. 6-7, 6-17), and
 this class does the same: both streams keep their samples, each is extrapolated or
-interpolated, and em^ = PA - PM.  For interpolation each stream gets the same a priori
-future point r(t+P) (the reference is the only future value known; the Smith loop makes
-both the plant and the model follow it).  Because both predictors are the same linear
-operator on the same sample times, PA(y) - PM(ym) equals the prediction of the residual
-stream itself (with future residual 0 for interpolation) to rounding; the two-stream form
-is kept because it is the text's and it lets the recorder show both predicted paths.
+interpolated, and em^ = PA - PM.  For extrapolation both are the same linear operator on
+the same sample times, so PA(y) - PM(ym) is exactly the extrapolated residual.
+
+For interpolation PA's future point is the a priori reference, y(t+P) = r(t+P) (Eqs.
+6.4-6.6).  The text does not say what PM's future point is.  Giving PM r(t+P) too would
+make the residual's future point zero, i.e. assume the model has no drift by t+P; on
+the transfer-function plant (Eq. 5.3 model, 7 % gain mismatch) that is 33 um against
+9 um for the plain Smith predictor at 100 ms | 50 cycles.  So PM's future point is the
+model advanced by the reference's motion, ym(t+P) = ym(k) + r(t+P) - r(k): the model
+follows the reference as the plant is assumed to, and the residual's future point
+becomes r(k) - ym(k).  It is recomputed every cycle from the current model output.
 
 **Model input corrector** (``corrector_gain`` = Kp2 in V/mm, Fig. 6-13/6-17): the model
 is driven by um = u + Kp2 * em^, pulling the model output towards the plant.
@@ -184,10 +189,16 @@ class SmithPredictor(FeedbackEstimator):
         model = np.array(self._model)
         if self.interpolating:
             t_f = self._latest_release + self.horizon
-            r_f = self.reference_mm[min(t_f, len(self.reference_mm) - 1), : self.n_axes]
+            last = len(self.reference_mm) - 1
+            r_f = self.reference_mm[min(t_f, last), : self.n_axes]
+            r_k = self.reference_mm[min(k, last), : self.n_axes]
+            # PA's future point: the plant is on the reference at t+P.  PM's: the model
+            # moves as the reference does from now to t+P.  (r(t+P) for both would drive
+            # the residual to zero at t+P and throw away the model drift it must carry.)
+            m_f = self.model_output_mm + (r_f - r_k)
             nodes = np.append(t, float(t_f))
             plant = np.vstack([plant, r_f])
-            model = np.vstack([model, r_f])
+            model = np.vstack([model, m_f])
             t_eval = min(float(k), float(t_f))
         else:
             nodes = t

@@ -39,11 +39,17 @@ class TransferFunctionPlant:
         The control period; must equal ``tf.dt`` (the model is only valid at its own rate).
     n_axes : int
         Number of axes (2 for the XY table).
+    disturbance_v : float
+        1-sigma white Gaussian voltage disturbance added to each axis' input every
+        period (process noise: load and amplifier noise); 0 for none.
+    rng : numpy.random.Generator, optional
+        The disturbance's random stream.
     """
 
     kind = "transfer-function"
 
-    def __init__(self, tf: DiscreteTF = EQ_5_1, dt: float | None = None, n_axes: int = 2):
+    def __init__(self, tf: DiscreteTF = EQ_5_1, dt: float | None = None, n_axes: int = 2,
+                 disturbance_v: float = 0.0, rng: np.random.Generator | None = None):
         if dt is not None and abs(dt - tf.dt) > 1e-12:
             from ..errors import UsageError  # noqa: PLC0415
             raise UsageError(f"plant.kind = 'transfer-function' is identified at T = {tf.dt * 1e3:g} ms "
@@ -51,6 +57,8 @@ class TransferFunctionPlant:
         self.tf = tf
         self.dt = tf.dt
         self.axes = [tf.copy() for _ in range(n_axes)]
+        self.disturbance_v = float(disturbance_v)
+        self.rng = rng or np.random.default_rng(0)
 
     def reset(self, position_m) -> None:
         """Rest at ``position_m`` (m), zero velocity, no input history."""
@@ -60,7 +68,10 @@ class TransferFunctionPlant:
 
     def step(self, voltage_v) -> None:
         """Apply the voltage (V, one per axis) for one period."""
-        for ax, u in zip(self.axes, np.asarray(voltage_v, dtype=float)):
+        u_all = np.asarray(voltage_v, dtype=float)
+        if self.disturbance_v:
+            u_all = u_all + self.rng.normal(0.0, self.disturbance_v, len(self.axes))
+        for ax, u in zip(self.axes, u_all):
             ax.step(float(u))
 
     def true_position_m(self) -> np.ndarray:

@@ -1,0 +1,92 @@
+"""twin reproduce: table plumbing, the trend checks, and a short real run."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+
+from twin.errors import UsageError
+from twin.reproduce import (CORRECTOR_GAIN_V_PER_MM, SIM_TABLES, check_trends, cli_main, format_table,
+                            method_overrides, published_rows, reproduce, run_case)
+
+
+def test_published_rows_cover_every_simulation_table():
+    rows = published_rows()
+    assert {r["table"] for r in rows} == set(SIM_TABLES)
+    assert len(published_rows(["6-9"])) == 12
+    cell = [r for r in rows if (r["table"], r["delay_ms"], r["interval_cycles"], r["method"]) ==
+            ("5-1", 100, 0, "smith_zoh")]
+    assert cell[0]["published_um"] == 11.89
+
+
+def test_published_rows_match_the_spec_file():
+    from pathlib import Path
+    spec = Path(__file__).resolve().parents[2] / "shared" / "spec" / "published_tables.csv"
+    if not spec.exists():
+        pytest.skip("spec folder not beside the checkout")
+    with open(spec) as fh:
+        theirs = {(r["table"], int(r["delay_ms"]), int(r["interval_cycles"]), r["method"]): float(r["rms_um"])
+                  for r in csv.DictReader(fh) if r["source"] == "sim" and r["table"] in SIM_TABLES}
+    ours = {(r["table"], r["delay_ms"], r["interval_cycles"], r["method"]): r["published_um"]
+            for r in published_rows()}
+    assert ours == theirs
+
+
+def test_method_names_map_onto_one_mechanism():
+    assert method_overrides("smith_zoh")["kind"] == "smith"
+    assert method_overrides("foh") == {"kind": "modified-smith", "path_prediction": "foh", "corrector_gain": 0.0}
+    assert method_overrides("interp2_m")["corrector_gain"] == CORRECTOR_GAIN_V_PER_MM
+    with pytest.raises(ValueError):
+        method_overrides("bogus")
+
+
+def test_unknown_table_is_a_usage_error():
+    with pytest.raises(UsageError, match="5-1"):
+        reproduce(["9-9"], out_dir=None)
+
+
+def _rows(values):
+    out = []
+    for (table, d, i, m), v in values.items():
+        out.append({"table": table, "delay_ms": d, "interval_cycles": i, "method": m, "published_um": v,
+                    "ours_um": v, "within": True})
+    return out
+
+
+def test_trend_checks_catch_a_broken_ordering():
+    good = {("6-9", 100, 0, "zoh"): 10.0, ("6-9", 100, 0, "zoh_m"): 8.0,
+            ("6-9", 0, 50, "zoh"): 8.0, ("6-9", 0, 50, "zoh_m"): 7.0}
+    trends = dict((n, ok) for n, ok, _ in check_trends(_rows(good)))
+    assert all(trends.values())
+    bad = dict(good)
+    bad[("6-9", 0, 50, "zoh_m")] = 9.0
+    trends = dict((n, ok) for n, ok, _ in check_trends(_rows(bad)))
+    assert not trends["the corrector lowers the error in every case (Table 6-9)"]
+
+
+def test_recording_noise_sets_the_continuous_floor():
+    r = run_case((0, 0, "smith_zoh", 4.0, "recording", 0.0))
+    assert 4.0 < r["rms_um"] < 6.5          # the dissertation's 4.67-6.42 um
+    assert r["rms_clean_um"] < 2.5          # the deterministic PI tracking error
+
+
+def test_short_reproduction_of_table_5_1(tmp_path, capsys):
+    res = reproduce(["5-1"], out_dir=tmp_path, workers=2, duration_s=4.0, progress=False)
+    assert len(res.rows) == 6
+    trends = {n: ok for n, ok, _ in res.trends}
+    assert trends["error rises with delay (Table 5-1)"]
+    for name in ("table_5-1.csv", "table_5-1.png", "reproduce.csv", "trends.json", "report.txt"):
+        assert (tmp_path / name).stat().st_size > 0
+    text = format_table(res.rows, "5-1")
+    assert "published" in text and "500 ms|0" in text
+    with open(tmp_path / "table_5-1.csv") as fh:
+        assert len(list(csv.DictReader(fh))) == 6
+
+
+def test_cli_main_prints_ours_beside_published(tmp_path):
+    import io
+    buf = io.StringIO()
+    assert cli_main(["6-9"], tmp_path, workers=2, duration_s=3.0, stream=buf) == 0
+    out = buf.getvalue()
+    assert "Table 6-9" in out and "Trends" in out
