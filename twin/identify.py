@@ -60,13 +60,7 @@ def _open_loop_response(machine: MachineConfig, u: np.ndarray, dt: float) -> np.
     table = XYTable(dataclasses.replace(machine, friction_schedule=[]), dt)
     table.remove_end_stops()
     table.reset([0.0, 0.0])
-    y = np.empty(len(u))
-    volts = np.zeros(2)
-    for k, uk in enumerate(u):
-        y[k] = table.encoder_position_m()[0]
-        volts[0] = uk
-        table.step(volts)
-    return y * 1e3
+    return table.open_loop_x(u, "encoder") * 1e3
 
 
 def identify(machine: MachineConfig | None = None, duration_s: float = 120.0, dt: float = 0.002) -> IdentificationReport:

@@ -34,13 +34,7 @@ def open_loop_swing(friction: str, drive_offset_v: float = 0.1, periods: int = 4
     n_period = int(round(1.0 / frequency_hz / dt))
     t = np.arange(periods * n_period) * dt
     u = amplitude_v * np.sin(2 * np.pi * frequency_hz * t)
-    x = np.empty(len(t))
-    volts = np.zeros(2)
-    for k, uk in enumerate(u):
-        x[k] = table.true_position_m()[0]
-        volts[0] = uk
-        table.step(volts)
-    x = x.reshape(periods, n_period) * 1e3
+    x = table.open_loop_x(u, "true").reshape(periods, n_period) * 1e3
     pp = float(np.mean(x.max(axis=1) - x.min(axis=1)))
     drift = float(np.mean(np.diff(x[:, 0]))) if periods > 1 else 0.0
     return pp, drift

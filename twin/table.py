@@ -152,6 +152,20 @@ class XYTable:
         """Unlimited travel (a drive on a test bench): for open-loop identification sweeps."""
         self.model.jnt_limited[:] = 0
 
+    def open_loop_x(self, voltage_v: np.ndarray, reading: str = "encoder") -> np.ndarray:
+        """Drive X open loop with a voltage sequence; X position (m) before each step.
+
+        ``reading`` is "encoder" (what a bench test measures) or "true".
+        """
+        read = self.encoder_position_m if reading == "encoder" else self.true_position_m
+        x = np.empty(len(voltage_v))
+        volts = np.zeros(2)
+        for k, uk in enumerate(voltage_v):
+            x[k] = read()[0]
+            volts[0] = uk
+            self.step(volts)
+        return x
+
     # -- state --------------------------------------------------------------------------
     def reset(self, position_m=(0.0, 0.0)) -> None:
         """At rest with the encoders reading ``position_m`` (all couplings satisfied)."""
