@@ -87,9 +87,7 @@ def write_csv(rows, path: Path) -> None:
 
 def plot_compare(rows, path: Path, magnify: float = 200.0) -> None:
     """True tool path against the reference (error magnified) and planar error over time."""
-    import matplotlib  # noqa: PLC0415
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    from .plotting import plt, save_figure  # noqa: PLC0415
     fig, (ax_path, ax_err) = plt.subplots(1, 2, figsize=(13, 5.5), gridspec_kw={"width_ratios": [1, 1.4]})
     r0 = rows[0][1]
     ax_path.plot(r0.reference_m[:, 0] * 1e3, r0.reference_m[:, 1] * 1e3, "k--", lw=1, label="reference")
@@ -110,8 +108,4 @@ def plot_compare(rows, path: Path, magnify: float = 200.0) -> None:
     ax_err.axvspan(0, r0.scenario.run.warmup_s, color="0.9", label="warm-up")
     ax_err.set_title(f"planar error of the true tool point: {r0.scenario.name}")
     ax_err.legend(fontsize=7)
-    fig.tight_layout()
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    tmp.replace(path)
+    save_figure(fig, path, dpi=120)

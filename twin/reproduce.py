@@ -467,9 +467,7 @@ def _write_csv(path: Path, rows: list) -> None:
 
 
 def _plot(path: Path, rows: list, table: str) -> None:
-    import matplotlib  # noqa: PLC0415
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    from .plotting import plt, save_figure  # noqa: PLC0415
     labels = [f"{r['delay_ms']}|{r['interval_cycles']}\n{r['method']}" for r in rows]
     x = np.arange(len(rows))
     fig, ax = plt.subplots(figsize=(max(6.0, 0.55 * len(rows) + 2), 4.2))
@@ -483,11 +481,7 @@ def _plot(path: Path, rows: list, table: str) -> None:
     ax.set_xlabel("delay ms | interval cycles, method")
     ax.set_title(f"Table {table}: {TABLE_TITLES.get(table, '')}")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
+    save_figure(fig, path, dpi=110)
 
 
 def write_outputs(result: ReproduceResult, out_dir: Path, tables) -> list:

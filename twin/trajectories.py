@@ -19,7 +19,7 @@ import numpy as np
 
 from .scenario import TrajectoryConfig
 
-__all__ = ["Trajectory", "make_trajectory", "highest_frequency_hz"]
+__all__ = ["Trajectory", "make_trajectory"]
 
 _TWO_PI = 2.0 * np.pi
 
@@ -130,6 +130,3 @@ def make_trajectory(cfg: TrajectoryConfig, seed: int = 0) -> Trajectory:
         return Trajectory(lambda t: _place(cfg, np.zeros_like(t)), 0.0, "hold at the centre")
     raise ValueError(cfg.kind)  # pragma: no cover - the scenario validated it
 
-
-def highest_frequency_hz(trajectory: Trajectory) -> float:
-    return trajectory.highest_frequency_hz
