@@ -39,14 +39,18 @@
 
   <default>
     <default class="drive">
-      <!-- rotor + screw in linear units; values derived in models/README.md -->
-      <joint type="slide" armature="246.7" damping="12475" frictionloss="0" limited="false"/>
+      <!-- rotor + screw in linear units; values derived in models/README.md.  Friction is
+           made stiff: MuJoCo's default soft friction lets a screw held below breakaway
+           creep at ~0.2 mm/s, a sixth of the dissertation's sine velocity. -->
+      <joint type="slide" armature="246.7" damping="12475" frictionloss="0" limited="false"
+             solreffriction="0.001 1" solimpfriction="0.9999 0.9999 0.001 0.5 2"/>
     </default>
     <default class="nut">
       <joint type="slide" armature="0" damping="0" frictionloss="0" limited="false"/>
     </default>
     <default class="guideway">
-      <joint type="slide" damping="2.0" frictionloss="1.0" limited="true" range="-0.06 0.06"/>
+      <joint type="slide" damping="2.0" frictionloss="1.0" limited="true" range="-0.06 0.06"
+             solreffriction="0.001 1" solimpfriction="0.9999 0.9999 0.001 0.5 2"/>
     </default>
     <default class="straightness">
       <joint type="slide" damping="0" frictionloss="0" limited="false"/>

@@ -71,7 +71,7 @@ def build_model(s: Scenario):
     if choice == "eq5.3":
         return EQ_5_3.copy()
     from .identify import identified_model  # noqa: PLC0415 - runs a sweep the first time
-    return identified_model(s)
+    return identified_model(s, with_friction=choice == "identified")
 
 
 def build_estimator(s: Scenario, reference: np.ndarray):
@@ -92,9 +92,14 @@ def assemble(s: Scenario) -> Parts:
     sensor = build_sensor(s, trajectory, plant)
     estimator, model = build_estimator(s, reference)
     pi = PILaw(s.controller.kc * 1e3, s.controller.ti_s, s.control_period_s, limit_v=10.0)
-    ff = 0.0
-    if s.controller.feedforward:
-        # the inverse of the plant's steady velocity gain (mm/s per V -> V per m/s)
-        ff = 1.0 / ((model or EQ_5_1).velocity_gain() * 1e-3)
-    controller = FeedbackController(pi, estimator, reference, s.control_period_s, ff)
+    ff = friction = 0.0
+    if s.controller.feedforward or s.controller.friction_feedforward:
+        # feedforward from what the controller knows of the drive: its model (the Smith
+        # model, or the same identified model for PI)
+        drive = model or build_model(s)
+        if s.controller.feedforward:
+            ff = 1.0 / (drive.velocity_gain() * 1e-3)   # mm/s per V -> V per m/s
+        if s.controller.friction_feedforward:
+            friction = getattr(drive, "coulomb_v", 0.0)
+    controller = FeedbackController(pi, estimator, reference, s.control_period_s, ff, friction)
     return Parts(plant, sensor, controller, trajectory, reference, model)

@@ -8,8 +8,12 @@ is fitted by least squares and compared with Eq. 5.1.
 At 0.01 Hz and 10 V a 3.5 mm/s/V drive travels metres, so, like a motor on a test
 bench, the sweep runs with the guideway end stops removed.
 
-The fitted model is what the Smith predictor uses on the MuJoCo plant; it is cached per
-drive/friction configuration in ``~/.cache/twin`` so a run does not repeat the sweep.
+Two models come out of the same sweep: the dissertation's linear ARX (checked against
+Eq. 5.1) and the same structure with a Coulomb friction term
+(:class:`~twin.friction_model.CoulombTF`), which is what the Smith predictor uses on the
+MuJoCo plant by default (``controller.model = "identified"``; ``"identified-linear"``
+is the dissertation's choice).  Both are cached per drive/friction configuration in
+``~/.cache/twin`` so a run does not repeat the sweep.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .friction_model import CoulombTF, fit_coulomb_arx
 from .lti import EQ_5_1, ArxFit, DiscreteTF, fit_arx
 from .scenario import MachineConfig, Scenario
 
@@ -49,6 +54,9 @@ class IdentificationReport:
     velocity_gain_mm_s_v: float
     mechanical_pole: float
     within_tolerance: bool
+    friction_model: CoulombTF
+    friction_fit: ArxFit
+    friction_validation_rms_mm: float
 
     @property
     def model(self) -> DiscreteTF:
@@ -74,11 +82,15 @@ def identify(machine: MachineConfig | None = None, duration_s: float = 120.0, dt
     y_val = _open_loop_response(machine, u_val, dt)
     y_model = fit.model.simulate(u_val, y0=y_val[0])
     val = float(np.sqrt(np.mean((y_model - y_val) ** 2)))
+    # the same structure with Coulomb friction; encoder counts (0.25 um) below one count
+    # per sample are taken as sticking
+    friction_model, friction_fit = fit_coulomb_arx(u, y, delay=2, dt=dt, moving_threshold=1e-3)
+    friction_val = float(np.sqrt(np.mean((friction_model.simulate(u_val, y0=y_val[0]) - y_val) ** 2)))
     gain = fit.model.velocity_gain()
     pole = float(np.real(fit.model.poles()[-1]))
     ref_gain = EQ_5_1.velocity_gain()
     ok = abs(pole - 0.889583) <= POLE_TOLERANCE and abs(gain / ref_gain - 1) <= GAIN_TOLERANCE
-    return IdentificationReport(fit, val, gain, pole, ok)
+    return IdentificationReport(fit, val, gain, pole, ok, friction_model, friction_fit, friction_val)
 
 
 def format_report(rep: IdentificationReport) -> str:
@@ -98,6 +110,13 @@ def format_report(rep: IdentificationReport) -> str:
         f"  {'validation RMS (mm)':28s}{rep.validation_rms_mm:12.3f}{0.09:12.2f}{'(sw; hw 0.11)':>14s}",
         "",
         "  within Eq. 5.1 tolerances: " + ("yes" if rep.within_tolerance else "NO"),
+        "",
+        "The same structure with Coulomb friction (the Smith predictor's model on the twin):",
+        f"  G(z) = {rep.friction_model.describe()}, friction {rep.friction_model.coulomb_v:.3f} V",
+        f"  {'mechanical pole':28s}{float(np.real(rep.friction_model.poles()[-1])):12.4f}",
+        f"  {'velocity gain, sliding':28s}{rep.friction_model.linear().velocity_gain():12.3f} mm/s/V",
+        f"  {'free-run RMS, fit sweep (mm)':28s}{rep.friction_fit.simulation_rms:12.3f}",
+        f"  {'validation RMS (mm)':28s}{rep.friction_validation_rms_mm:12.3f}",
     ]
     return "\n".join(lines)
 
@@ -106,27 +125,36 @@ def _cache_dir() -> Path:
     return Path(os.environ.get("TWIN_CACHE", Path.home() / ".cache" / "twin"))
 
 
-def identified_model(s: Scenario) -> DiscreteTF:
+def _cache_key(machine: MachineConfig) -> str:
+    from .machine_errors import FRICTION_PRESETS, DriveParameters  # noqa: PLC0415
+    here = Path(__file__).resolve().parent
+    sources = [here / "table.py", here / "friction_model.py", here / "identify.py", here.parent / "models" / "xy_table.xml"]
+    key_src = json.dumps([dataclasses.asdict(DriveParameters()), dataclasses.asdict(FRICTION_PRESETS[machine.friction]),
+                          [hashlib.sha1(p.read_bytes()).hexdigest() for p in sources]], sort_keys=True)
+    return hashlib.sha1(key_src.encode()).hexdigest()[:12]
+
+
+def identified_model(s: Scenario, with_friction: bool = True) -> DiscreteTF:
     """The model ``twin identify`` fits to this scenario's drive and lubrication (cached).
 
-    Machine *errors* (geometry) are not part of a motor model, so only the lubrication and
-    the drive offset key the cache.
+    Machine *errors* (geometry) are not part of a motor model, so only the drive, the
+    lubrication and the model's source files key the cache.  ``with_friction`` selects
+    the Coulomb-friction model (default) or the dissertation's linear ARX.
     """
     machine = MachineConfig(friction=s.machine.friction)
-    from .machine_errors import FRICTION_PRESETS, DriveParameters  # noqa: PLC0415
-    key_src = json.dumps([dataclasses.asdict(DriveParameters()), dataclasses.asdict(FRICTION_PRESETS[machine.friction]),
-                          Path(__file__).with_name("table.py").stat().st_size], sort_keys=True)
-    key = hashlib.sha1(key_src.encode()).hexdigest()[:12]
-    path = _cache_dir() / f"identified-{key}.json"
+    path = _cache_dir() / f"identified-{_cache_key(machine)}.json"
     try:
         d = json.loads(path.read_text())
-        return DiscreteTF(d["num"], d["den"], d["delay"], d["dt"])
-    except (OSError, ValueError, KeyError):
-        pass
-    rep = identify(machine)
-    m = rep.model
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps({"num": m.num.tolist(), "den": m.den.tolist(), "delay": m.delay, "dt": m.dt}))
-    os.replace(tmp, path)
-    return m
+    except (OSError, ValueError):
+        rep = identify(machine)
+        lin, fr = rep.model, rep.friction_model
+        d = {"num": lin.num.tolist(), "den": lin.den.tolist(), "delay": lin.delay, "dt": lin.dt,
+             "friction": {"num": fr.num.tolist(), "den": fr.den.tolist(), "coulomb_v": fr.coulomb_v}}
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(d))
+        os.replace(tmp, path)
+    if with_friction:
+        f = d["friction"]
+        return CoulombTF(f["num"], f["den"], d["delay"], d["dt"], f["coulomb_v"])
+    return DiscreteTF(d["num"], d["den"], d["delay"], d["dt"])

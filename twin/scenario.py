@@ -124,8 +124,10 @@ class ControllerConfig:
     kc: float = _f(10.0, 0.0, 1000.0, "PI proportional gain (V/mm)")
     ti_s: float = _f(0.05, 1e-4, 100.0, "PI integral time")
     feedforward: bool = field(default=False, metadata={"doc": "velocity feedforward from the reference"})
-    model: str = _c("auto", ("auto", "eq5.1", "eq5.3", "identified"),
-                    "Smith model: auto = Eq. 5.3 on the TF plant, the identified twin on MuJoCo")
+    friction_feedforward: bool = field(default=False, metadata={
+        "doc": "Coulomb friction feedforward: the model's friction voltage x sign of the reference velocity"})
+    model: str = _c("auto", ("auto", "eq5.1", "eq5.3", "identified", "identified-linear"),
+                    "Smith model: auto = Eq. 5.3 on the TF plant, the identified twin (with friction) on MuJoCo")
 
 
 @dataclass

@@ -56,15 +56,23 @@ class FeedbackController:
         The reference at every control cycle (known a priori).
     feedforward_v_per_m_s : float
         Velocity feedforward gain (inverse of the plant's velocity gain), 0 for none.
+    friction_v : float
+        Coulomb friction feedforward: this voltage times the sign of the reference velocity
+        (smoothed over +-``friction_band_m_s``), 0 for none.  It is part of the control
+        action, so a Smith model sees it exactly as the plant does.
     """
 
     def __init__(self, pi: PILaw, estimator: FeedbackEstimator, reference: np.ndarray,
-                 dt: float, feedforward_v_per_m_s: float = 0.0):
+                 dt: float, feedforward_v_per_m_s: float = 0.0, friction_v: float = 0.0,
+                 friction_band_m_s: float = 0.05e-3):
         self.pi = pi
         self.estimator = estimator
         self.reference = reference
-        self.ff_gain = float(feedforward_v_per_m_s)
-        self._velocity = np.gradient(reference, dt, axis=0) if self.ff_gain else None
+        velocity = np.gradient(reference, dt, axis=0)
+        # the whole feedforward is known a priori: compute it once for every cycle
+        self._feedforward = (float(feedforward_v_per_m_s) * velocity
+                             + float(friction_v) * np.tanh(velocity / friction_band_m_s))
+        self._has_feedforward = bool(feedforward_v_per_m_s or friction_v)
 
     def reset(self, position_m) -> None:
         self.pi.reset()
@@ -73,7 +81,7 @@ class FeedbackController:
     def update(self, k: int, released: list) -> tuple[np.ndarray, np.ndarray]:
         """(voltage, feedback estimate) for cycle k."""
         y_hat = self.estimator.estimate(k, released)
-        ff = self.ff_gain * self._velocity[k] if self.ff_gain else 0.0
+        ff = self._feedforward[k] if self._has_feedforward else 0.0
         u = self.pi.update(self.reference[k] - y_hat, ff)
         self.estimator.after_control(k, u)
         return u, y_hat

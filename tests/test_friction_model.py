@@ -1,0 +1,58 @@
+"""Coulomb friction in the identified model: found by the fit, and it is what lets the
+Smith predictor work on a leadscrew table."""
+
+import numpy as np
+import pytest
+
+from twin.compare import compare
+from twin.friction_model import CoulombTF, fit_coulomb_arx
+from twin.identify import sweep_stimulus
+from twin.loop import simulate
+from twin.machine_errors import FRICTION_PRESETS, DriveParameters
+from twin.metrics import compute_metrics
+from twin.scenario import load_scenario
+
+
+def test_fit_recovers_a_known_friction_model():
+    truth = CoulombTF(2.2e-4 * np.array([1.0, 2.0, 1.0]), np.convolve([1, -1], [1, -0.885]), coulomb_v=1.3)
+    u = sweep_stimulus(60.0)
+    model, fit = fit_coulomb_arx(u, truth.simulate(u), moving_threshold=1e-6)
+    assert model.coulomb_v == pytest.approx(1.3, rel=0.02)
+    assert float(np.real(model.poles()[-1])) == pytest.approx(0.885, abs=2e-3)
+    assert fit.simulation_rms < 0.05  # mm over a sweep that travels metres
+
+
+def test_identified_friction_matches_the_twins_lubrication():
+    from twin.identify import identified_model
+    m = identified_model(load_scenario("default"))
+    d = DriveParameters()
+    volts = FRICTION_PRESETS["light"].coulomb_nm * d.resistance_ohm / d.torque_constant_nm_per_a
+    assert m.coulomb_v == pytest.approx(volts, rel=0.15)
+
+
+SINE = ["sensor.kind=\"emulated\"", "sensor.delay_ms=100", "sensor.interval_cycles=50",
+        "run.duration_s=6.0", "controller.friction_feedforward=true"]
+
+
+def _rms(overrides):
+    return compute_metrics(simulate(load_scenario("default", SINE + overrides)))["rms_planar_error_um"]
+
+
+def test_friction_model_rescues_the_smith_predictor():
+    linear = _rms(["controller.kind=\"smith\"", "controller.model=\"identified-linear\"", "controller.friction_feedforward=false"])
+    with_friction = _rms(["controller.kind=\"smith\""])
+    assert with_friction < linear / 2
+
+
+def test_interpolation_with_corrector_beats_plain_smith_on_the_twin():
+    smith = _rms(["controller.kind=\"smith\""])
+    interp = _rms(["controller.kind=\"modified-smith\"", "controller.path_prediction=\"interp2\"",
+                   "controller.corrector_gain=0.5"])
+    assert interp < 0.8 * smith
+
+
+@pytest.mark.slow
+def test_direct_sensing_beats_the_encoder_path_on_an_as_built_table():
+    s = load_scenario("as-built", ["sensor.kind=\"emulated\""])
+    rows = {n: m["rms_planar_error_um"] for n, _, m in compare(s, ["encoder-pi", "smith+corrector"])}
+    assert rows["smith+corrector"] <= rows["encoder-pi"] / 3
