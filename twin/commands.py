@@ -15,7 +15,7 @@ __all__ = ["EXTRA_COMMANDS"]
 def _compare_args(q, scenario_args):
     scenario_args(q)
     q.add_argument("--controllers", default=None, metavar="A,B,...",
-                   help="set-ups, default encoder-pi,vision-pi,smith,modified-smith/interp2+corrector")
+                   help="set-ups, default: " + ",".join(__import__("twin.compare", fromlist=["x"]).DEFAULT_SETUPS))
     q.add_argument("--out", metavar="DIR", help="output folder (default results/compare-SCENARIO)")
     q.add_argument("--rerun", metavar="FILE.rrd", help="also write a recording with every tool path")
 
@@ -85,3 +85,32 @@ EXTRA_COMMANDS: dict = {
     "compare": ("one scenario under several controller set-ups", _compare_args, _compare),
     "lubrication": ("App. F: open-loop swing and drift per lubrication state", _lubrication_args, _lubrication),
 }
+
+
+def _lazy(module: str, attr: str):
+    """``module.attr`` imported when the command runs, not when the CLI starts."""
+    def call(*args):
+        import importlib  # noqa: PLC0415
+        return getattr(importlib.import_module(module, __package__), attr)(*args)
+    return call
+
+
+# bode, sweep, aliasing: their arguments and run functions live in their own modules
+EXTRA_COMMANDS.update({
+    "bode": ("closed-loop frequency response by sine dwell, baseline vs direct sensing",
+             _lazy(".bode", "cli_args"), _lazy(".bode", "cli_run")),
+    "sweep": ("a scenario over a grid of key values, in parallel, one CSV",
+              _lazy(".sweep", "cli_args"), _lazy(".sweep", "cli_run")),
+    "aliasing": ("a reference above the vision Nyquist frequency: the alias and the beat",
+                 _lazy(".aliasing", "cli_args"), _lazy(".aliasing", "cli_run")),
+})
+
+# stability, tradeoff, drift: their arguments and run functions live in their own modules
+EXTRA_COMMANDS.update({
+    "stability": ("largest model input corrector gain Kp2 from the periodic loop's poles; mismatch map",
+                  _lazy(".stability", "add_arguments"), _lazy(".stability", "cli")),
+    "tradeoff": ("Fig. 7-1: frames averaged vs vision error, prediction error and tracking error",
+                 _lazy(".tradeoff", "add_arguments"), _lazy(".tradeoff", "cli")),
+    "drift": ("a plant whose lubrication changes mid-run: residual with and without the corrector",
+              _lazy(".drift", "add_arguments"), _lazy(".drift", "cli")),
+})

@@ -20,7 +20,8 @@ from .scenario import PATH_PREDICTIONS, Scenario
 
 __all__ = ["setup_overrides", "compare", "format_table", "plot_compare", "DEFAULT_SETUPS"]
 
-DEFAULT_SETUPS = ("encoder-pi", "vision-pi", "smith", "modified-smith/interp2+corrector")
+DEFAULT_SETUPS = ("encoder-pi", "vision-pi", "smith", "smith+corrector", "modified-smith/foh+corrector",
+                  "modified-smith/interp2+corrector")
 
 
 def setup_overrides(name: str, s: Scenario) -> dict:
