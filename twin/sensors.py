@@ -104,6 +104,11 @@ class EncoderSensor(Sensor):
     def read_frame(self, k, plant, reference_m):
         return plant.encoder_position_m(), True
 
+    def poll(self, k, plant, reference_m):
+        # every cycle, no delay, no averaging: the schedule's bookkeeping would be pure cost
+        self.frames += 1
+        return [Measurement(k, k, plant.encoder_position_m())]
+
 
 class EmulatedSensor(Sensor):
     """Truth + Gaussian noise with the camera's timing; no rendering (for fast sweeps).

@@ -46,12 +46,19 @@ class PILaw:
 
     def update(self, error_m: np.ndarray, feedforward_v: np.ndarray | float = 0.0) -> np.ndarray:
         """Voltage for this cycle from the error (m) plus any feedforward (V)."""
-        trial = self.integral + self.ki_dt * error_m
-        u = self.kc * error_m + trial + feedforward_v
-        # integrate only where the output is inside the limit or the error pulls it back
-        winding = (u * error_m > 0.0) & (np.abs(u) > self.limit)
-        if winding.any():
-            trial[winding] = self.integral[winding]
-            u = self.kc * error_m + trial + feedforward_v
-        self.integral = trial
-        return np.clip(u, -self.limit, self.limit)
+        # plain floats per axis: on two-element arrays numpy's per-call overhead is most of
+        # the cost of the whole control law
+        ff = np.broadcast_to(feedforward_v, (self.n_axes,))
+        out = np.empty(self.n_axes)
+        kc, ki_dt, limit, integral = self.kc, self.ki_dt, self.limit, self.integral
+        for i in range(self.n_axes):
+            e = float(error_m[i])
+            trial = integral[i] + ki_dt * e
+            u = kc * e + trial + float(ff[i])
+            # integrate only inside the limit, or where the error pulls the output back
+            if abs(u) > limit and u * e > 0.0:
+                u -= trial - integral[i]
+            else:
+                integral[i] = trial
+            out[i] = limit if u > limit else (-limit if u < -limit else u)
+        return out
