@@ -35,17 +35,6 @@ def _progress(desc: str, total: int):
     return update
 
 
-def _warn_aliasing(s) -> None:
-    from .trajectories import make_trajectory  # noqa: PLC0415
-    if s.sensor.kind == "encoder":
-        return
-    nyquist = 0.5 / (s.interval * s.control_period_s)
-    f = make_trajectory(s.trajectory, seed=s.run.seed).highest_frequency_hz
-    if f > nyquist:
-        print(f"twin: warning: the reference contains {f:g} Hz, above the vision Nyquist frequency "
-              f"{nyquist:g} Hz (one frame every {s.interval} cycles): expect aliasing", file=sys.stderr)
-
-
 def cmd_list(args) -> int:
     from .scenario import list_scenarios  # noqa: PLC0415
     rows = list_scenarios()
@@ -56,9 +45,10 @@ def cmd_list(args) -> int:
 
 
 def _run_one(s, out: Path | None, rerun: Path | None, quiet: bool = False):
+    from .aliasing import warn_aliasing  # noqa: PLC0415
     from .loop import simulate  # noqa: PLC0415
     from .metrics import compute_metrics, write_outputs  # noqa: PLC0415
-    _warn_aliasing(s)
+    warn_aliasing(s)
     result = simulate(s, progress=None if quiet else _progress(s.name, s.n_cycles))
     metrics = compute_metrics(result)
     if out is not None:
