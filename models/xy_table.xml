@@ -49,8 +49,10 @@
       <joint type="slide" armature="0" damping="0" frictionloss="0" limited="false"/>
     </default>
     <default class="guideway">
+      <!-- the end stops are hard: a stalled 10 V motor pushes 500 N into them -->
       <joint type="slide" damping="2.0" frictionloss="1.0" limited="true" range="-0.06 0.06"
-             solreffriction="0.001 1" solimpfriction="0.9999 0.9999 0.001 0.5 2"/>
+             solreffriction="0.001 1" solimpfriction="0.9999 0.9999 0.001 0.5 2"
+             solreflimit="0.001 1" solimplimit="0.99 0.999 0.001 0.5 2"/>
     </default>
     <default class="straightness">
       <joint type="slide" damping="0" frictionloss="0" limited="false"/>
