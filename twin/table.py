@@ -87,6 +87,9 @@ class XYTable:
         self._tendon = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, f"{a}_backlash") for a in AXES]
         self._tool = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tool")
         self._actuators = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{a}_motor") for a in AXES]
+        if self._actuators != [0, 1]:
+            raise ValueError("the MJCF must declare x_motor then y_motor first (the hot loop writes ctrl[0:2])")
+        self._ctrl_slice = slice(0, 2)
         self._apply_drive()
         self._apply_geometry()
         self.set_friction(self.machine.friction)
@@ -193,8 +196,9 @@ class XYTable:
     def step(self, voltage_v) -> None:
         """Apply motor voltages (clipped to the limit) for one control period."""
         d = self.data
-        v = np.asarray(voltage_v, dtype=float) + self.machine.drive_offset_v
-        d.ctrl[self._actuators] = v
+        d.ctrl[self._ctrl_slice] = voltage_v
+        if self.machine.drive_offset_v:
+            d.ctrl[self._ctrl_slice] += self.machine.drive_offset_v
         if self.machine.thermal_ramp_ppm_per_s:
             self._set_lead(d.time)
         while self._schedule and self._schedule[0][0] <= d.time:
@@ -217,7 +221,8 @@ class XYTable:
     def encoder_position_m(self) -> np.ndarray:
         """What the encoders + nominal kinematics believe the tool position is."""
         if self._encoder is None:  # read once per control period (loop and sensor both ask)
-            self._encoder = np.rint(self.data.qpos[self._qa["rotor"]] * self._counts_per_m) * self.encoder_count_m
+            q, c, (ix, iy) = self.data.qpos, self._counts_per_m, self._qa["rotor"]
+            self._encoder = np.array((round(q[ix] * c), round(q[iy] * c))) * self.encoder_count_m
         return self._encoder
 
     def carriage_position_m(self) -> np.ndarray:

@@ -48,13 +48,13 @@ class PILaw:
         """Voltage for this cycle from the error (m) plus any feedforward (V)."""
         # plain floats per axis: on two-element arrays numpy's per-call overhead is most of
         # the cost of the whole control law
-        ff = np.broadcast_to(feedforward_v, (self.n_axes,))
+        scalar_ff = np.isscalar(feedforward_v)
         out = np.empty(self.n_axes)
         kc, ki_dt, limit, integral = self.kc, self.ki_dt, self.limit, self.integral
         for i in range(self.n_axes):
             e = float(error_m[i])
             trial = integral[i] + ki_dt * e
-            u = kc * e + trial + float(ff[i])
+            u = kc * e + trial + (feedforward_v if scalar_ff else float(feedforward_v[i]))
             # integrate only inside the limit, or where the error pulls the output back
             if abs(u) > limit and u * e > 0.0:
                 u -= trial - integral[i]
