@@ -57,3 +57,14 @@ def test_run_writes_metrics_and_timeseries(tmp_path, capsys):
 def test_list_shows_the_scenarios(capsys):
     assert main(["list"]) == 0
     assert "default" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv", [
+    ["run", "default", "--out", "/proc/twin-out"],
+    ["run", "default", "--rerun", "/proc/twin.rrd"],
+    ["compare", "default", "--out", "/proc/twin-out"],
+    ["sweep", "default", "--grid", "run.seed=1,2", "--out", "/proc/twin-out"],
+])
+def test_unwritable_output_is_bad_input(argv, capsys):
+    assert main(argv) == 2
+    assert "cannot write there" in capsys.readouterr().err

@@ -287,6 +287,7 @@ def cli_args(q, scenario_args) -> None:
 
 def cli_run(args) -> int:
     import os  # noqa: PLC0415
+    from .paths import check_writable  # noqa: PLC0415
     from .scenario import load_scenario  # noqa: PLC0415
     from .errors import UsageError  # noqa: PLC0415
     base = load_scenario(args.scenario, args.set)
@@ -295,11 +296,7 @@ def cli_run(args) -> int:
     s = demo_scenario(base, args.frequency_hz, args.interval_cycles, args.delay_ms, args.duration_s, args.camera,
                       args.amplitude_mm, args.controller)
     out = Path(args.out) if args.out else Path("results") / f"aliasing-{base.name}"
-    probe = out
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK):
-        raise UsageError(f"--out {out}: cannot write there (choose a writable folder)")
+    check_writable(out, "--out")
     warn_aliasing(s)
     d = aliasing_demo(s)
     out.mkdir(parents=True, exist_ok=True)

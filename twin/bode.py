@@ -613,8 +613,5 @@ def cli_run(args) -> int:
 
 
 def _check_out(out: Path) -> None:
-    probe = out
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK):
-        raise UsageError(f"--out {out}: cannot write there (choose a writable folder)")
+    from .paths import check_writable  # noqa: PLC0415
+    check_writable(out, "--out")

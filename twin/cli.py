@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from .errors import UsageError
+from .paths import check_writable
 
 __all__ = ["main"]
 
@@ -65,22 +66,6 @@ def _recording_extras(result) -> dict:
     return {"camera_frames": frames} if frames else {}
 
 
-def _check_writable(path: Path | None, what: str) -> None:
-    if path is None:
-        return
-    parent = path if what == "--out" else path.parent
-    probe = parent
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir() or not _access_w(probe):
-        raise UsageError(f"{what} {path}: cannot write there (choose a writable folder)")
-
-
-def _access_w(p: Path) -> bool:
-    import os  # noqa: PLC0415
-    return os.access(p, os.W_OK)
-
-
 def _summary(m: dict) -> str:
     lines = [
         f"scenario {m['scenario']}: plant {m['plant']}, sensor {m['sensor']}, controller {m['controller']}",
@@ -106,8 +91,8 @@ def cmd_run(args) -> int:
     s = load_scenario(args.scenario, args.set)
     out = Path(args.out) if args.out else Path("results") / s.name
     rerun = Path(args.rerun) if args.rerun else None
-    _check_writable(out, "--out")
-    _check_writable(rerun, "--rerun")
+    check_writable(out, "--out")
+    check_writable(rerun, "--rerun", is_dir=False)
     result, m = _run_one(s, out, rerun)
     print(_summary(m))
     print(f"  wrote {out / 'metrics.json'}" + (f" and {rerun}" if rerun else ""))

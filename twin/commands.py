@@ -28,6 +28,9 @@ def _compare(args) -> int:
     s = load_scenario(args.scenario, args.set)
     setups = [c.strip() for c in args.controllers.split(",")] if args.controllers else list(DEFAULT_SETUPS)
     out = Path(args.out) if args.out else Path("results") / f"compare-{s.name}"
+    from .paths import check_writable  # noqa: PLC0415
+    check_writable(out, "--out")
+    check_writable(args.rerun, "--rerun", is_dir=False)
 
     def progress(name, i, n):
         bar = tqdm(total=s.n_cycles, desc=f"[{i + 1}/{n}] {name}", unit="cycle", unit_scale=True,
@@ -95,7 +98,7 @@ def _lazy(module: str, attr: str):
     return call
 
 
-# bode, sweep, aliasing: their arguments and run functions live in their own modules
+# the analyses: their arguments and run functions live in their own modules
 EXTRA_COMMANDS.update({
     "bode": ("closed-loop frequency response by sine dwell, baseline vs direct sensing",
              _lazy(".bode", "cli_args"), _lazy(".bode", "cli_run")),
@@ -103,10 +106,6 @@ EXTRA_COMMANDS.update({
               _lazy(".sweep", "cli_args"), _lazy(".sweep", "cli_run")),
     "aliasing": ("a reference above the vision Nyquist frequency: the alias and the beat",
                  _lazy(".aliasing", "cli_args"), _lazy(".aliasing", "cli_run")),
-})
-
-# stability, tradeoff, drift: their arguments and run functions live in their own modules
-EXTRA_COMMANDS.update({
     "stability": ("largest model input corrector gain Kp2 from the periodic loop's poles; mismatch map",
                   _lazy(".stability", "add_arguments"), _lazy(".stability", "cli")),
     "tradeoff": ("Fig. 7-1: frames averaged vs vision error, prediction error and tracking error",

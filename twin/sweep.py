@@ -40,6 +40,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .paths import check_writable
 from .errors import ScenarioError, UsageError
 
 __all__ = [
@@ -414,11 +415,7 @@ def cli_run(args) -> int:
     cases = build_cases(args.scenario, grid, args.set)
     precheck(cases)
     out = Path(args.out) if args.out else Path("results") / f"sweep-{base.name}"
-    probe = out
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK):
-        raise UsageError(f"--out {out}: cannot write there (choose a writable folder)")
+    check_writable(out, "--out")
     msg = aliasing_warning(cases)
     if msg:
         print(f"twin: warning: {msg}", file=sys.stderr)
