@@ -44,11 +44,12 @@ def test_friction_model_rescues_the_smith_predictor():
     assert with_friction < linear / 2
 
 
-def test_interpolation_with_corrector_beats_plain_smith_on_the_twin():
-    smith = _rms(["controller.kind=\"smith\""])
-    interp = _rms(["controller.kind=\"modified-smith\"", "controller.path_prediction=\"interp2\"",
-                   "controller.corrector_gain=0.5"])
-    assert interp < 0.8 * smith
+def test_smith_with_the_identified_model_is_nearly_continuous_feedback():
+    """With friction in the model, a 100 ms late, 10 Hz camera costs the Smith predictor
+    little: it stays within 1.5x of the same controller on continuous feedback."""
+    delayed = _rms(["controller.kind=\"smith\""])
+    continuous = _rms(["controller.kind=\"smith\"", "sensor.delay_ms=0", "sensor.interval_cycles=1"])
+    assert delayed <= 1.5 * continuous
 
 
 @pytest.mark.slow

@@ -83,9 +83,15 @@ def identify(machine: MachineConfig | None = None, duration_s: float = 120.0, dt
     y_model = fit.model.simulate(u_val, y0=y_val[0])
     val = float(np.sqrt(np.mean((y_model - y_val) ** 2)))
     # the same structure with Coulomb friction; encoder counts (0.25 um) below one count
-    # per sample are taken as sticking
-    friction_model, friction_fit = fit_coulomb_arx(u, y, delay=2, dt=dt, moving_threshold=1e-3)
-    friction_val = float(np.sqrt(np.mean((friction_model.simulate(u_val, y0=y_val[0]) - y_val) ** 2)))
+    # per sample are taken as sticking.  Eq. 5.1's two-sample input delay belongs to the
+    # dissertation's hardware; the twin's drive answers within one sample, so the input
+    # delay is chosen by validation (the better model is the one the predictor should use)
+    candidates = []
+    for delay in (1, 2):
+        fm, ff = fit_coulomb_arx(u, y, delay=delay, dt=dt, moving_threshold=1e-3)
+        fv = float(np.sqrt(np.mean((fm.simulate(u_val, y0=y_val[0]) - y_val) ** 2)))
+        candidates.append((fv, delay, fm, ff))
+    friction_val, _, friction_model, friction_fit = min(candidates, key=lambda c: c[0])
     gain = fit.model.velocity_gain()
     pole = float(np.real(fit.model.poles()[-1]))
     ref_gain = EQ_5_1.velocity_gain()
@@ -111,7 +117,8 @@ def format_report(rep: IdentificationReport) -> str:
         "",
         "  within Eq. 5.1 tolerances: " + ("yes" if rep.within_tolerance else "NO"),
         "",
-        "The same structure with Coulomb friction (the Smith predictor's model on the twin):",
+        "The same structure with Coulomb friction, input delay chosen by validation",
+        "(the Smith predictor's model on the twin):",
         f"  G(z) = {rep.friction_model.describe()}, friction {rep.friction_model.coulomb_v:.3f} V",
         f"  {'mechanical pole':28s}{float(np.real(rep.friction_model.poles()[-1])):12.4f}",
         f"  {'velocity gain, sliding':28s}{rep.friction_model.linear().velocity_gain():12.3f} mm/s/V",
