@@ -94,13 +94,6 @@ class DiscreteTF:
     def copy(self) -> "DiscreteTF":
         return DiscreteTF(self.num, self.den, self.delay, self.dt)
 
-    def scaled(self, gain: float = 1.0, pole: float | None = None) -> "DiscreteTF":
-        """A mismatched copy: numerator scaled by ``gain``, the non-integrator pole moved."""
-        den = self.den
-        if pole is not None:
-            den = np.convolve([1.0, -1.0], [1.0, -pole])
-        return DiscreteTF(self.num * gain, den, self.delay, self.dt)
-
     def __repr__(self) -> str:
         n = " + ".join(f"{b:.6g} z^-{i + self.delay}" for i, b in enumerate(self.num))
         d = " + ".join(f"{a:.6g} z^-{j}" for j, a in enumerate(self.den))

@@ -214,10 +214,6 @@ class XYTable:
         """The tool point in the display (world) frame."""
         return self.data.site_xpos[self._tool, :2].copy()
 
-    def screw_position_m(self) -> np.ndarray:
-        """Each rotor's angle x nominal lead / 2 pi, unquantised."""
-        return self.data.qpos[self._qa["rotor"]]
-
     def encoder_position_m(self) -> np.ndarray:
         """What the encoders + nominal kinematics believe the tool position is."""
         if self._encoder is None:  # read once per control period (loop and sensor both ask)
