@@ -368,8 +368,8 @@ def bode(base, setups=SETUPS, frequencies=None, amplitude_mm: float = 1.0, camer
     tasks.sort(key=lambda t: -t[1].run.duration_s)   # longest first: the pool ends together
     bar = None
     if progress:
-        from tqdm import tqdm  # noqa: PLC0415
-        bar = tqdm(total=len(tasks), desc="bode", unit="dwell", file=sys.stderr, leave=False, disable=None)
+        from .progress import progress_bar  # noqa: PLC0415
+        bar = progress_bar(len(tasks), "bode", "dwell")
 
     def take(p: DwellPoint) -> None:
         if p.interrupted:

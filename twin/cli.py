@@ -13,6 +13,7 @@ from pathlib import Path
 
 from .errors import UsageError
 from .paths import check_writable
+from .progress import cycle_progress
 
 __all__ = ["main"]
 
@@ -22,18 +23,6 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message):  # noqa: D401 - argparse API
         raise UsageError(f"{self.prog}: {message} (see `{self.prog} --help`)")
-
-
-def _progress(desc: str, total: int):
-    from tqdm import tqdm  # noqa: PLC0415 - only for commands that show progress
-    bar = tqdm(total=total, desc=desc, unit="cycle", unit_scale=True, leave=False, file=sys.stderr,
-               disable=None, mininterval=0.5)
-
-    def update(done, n):
-        bar.update(done - bar.n)
-        if done >= n:
-            bar.close()
-    return update
 
 
 def cmd_list(args) -> int:
@@ -50,7 +39,7 @@ def _run_one(s, out: Path | None, rerun: Path | None, quiet: bool = False):
     from .loop import simulate  # noqa: PLC0415
     from .metrics import compute_metrics, write_outputs  # noqa: PLC0415
     warn_aliasing(s)
-    result = simulate(s, progress=None if quiet else _progress(s.name, s.n_cycles))
+    result = simulate(s, progress=None if quiet else cycle_progress(s.name, s.n_cycles))
     metrics = compute_metrics(result)
     if out is not None:
         write_outputs(result, out, metrics)

@@ -24,7 +24,7 @@ def _compare(args) -> int:
     from .compare import DEFAULT_SETUPS, compare, format_table, plot_compare, write_csv  # noqa: PLC0415
     from .metrics import atomic_write_text  # noqa: PLC0415
     from .scenario import load_scenario  # noqa: PLC0415
-    from tqdm import tqdm  # noqa: PLC0415
+    from .progress import cycle_progress  # noqa: PLC0415
     s = load_scenario(args.scenario, args.set)
     setups = [c.strip() for c in args.controllers.split(",")] if args.controllers else list(DEFAULT_SETUPS)
     out = Path(args.out) if args.out else Path("results") / f"compare-{s.name}"
@@ -33,14 +33,7 @@ def _compare(args) -> int:
     check_writable(args.rerun, "--rerun", is_dir=False)
 
     def progress(name, i, n):
-        bar = tqdm(total=s.n_cycles, desc=f"[{i + 1}/{n}] {name}", unit="cycle", unit_scale=True,
-                   leave=False, file=sys.stderr, mininterval=0.5)
-
-        def update(done, total):
-            bar.update(done - bar.n)
-            if done >= total:
-                bar.close()
-        return update
+        return cycle_progress(f"[{i + 1}/{n}] {name}", s.n_cycles)
 
     rows = compare(s, setups, progress)
     out.mkdir(parents=True, exist_ok=True)

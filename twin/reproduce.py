@@ -271,11 +271,8 @@ class ReproduceResult:
 def _progress(total: int, enabled: bool):
     if not enabled:
         return None
-    try:
-        from tqdm import tqdm  # noqa: PLC0415
-    except ImportError:  # pragma: no cover - tqdm is a dependency
-        return None
-    return tqdm(total=total, desc="reproduce", unit="run", file=sys.stderr, leave=False)
+    from .progress import progress_bar  # noqa: PLC0415
+    return progress_bar(total, "reproduce", "run")
 
 
 def reproduce(tables=None, out_dir: str | Path | None = "results/reproduce", workers: int = 2,

@@ -536,8 +536,8 @@ def robustness_map(setup: LoopSetup = DEFAULT_SETUP, controllers: dict | None = 
                 keys.append((label, i, j))
     bar = None
     if progress:
-        from tqdm import tqdm  # noqa: PLC0415
-        bar = tqdm(total=len(cases), desc="robustness", unit="case", file=sys.stderr, leave=False)
+        from .progress import progress_bar  # noqa: PLC0415
+        bar = progress_bar(len(cases), "robustness", "case")
     rho = {label: np.full((len(taus), len(gains)), np.nan) for label in controllers}
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as ex:

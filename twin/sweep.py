@@ -329,8 +329,8 @@ def run_sweep(cases: list[SweepCase], keys: list[str], out_csv: Path | None = No
     cases_by_index = {c.index: c for c in cases}
     bar = None
     if progress:
-        from tqdm import tqdm  # noqa: PLC0415
-        bar = tqdm(total=len(cases), desc="sweep", unit="case", file=sys.stderr, leave=False, disable=None)
+        from .progress import progress_bar  # noqa: PLC0415
+        bar = progress_bar(len(cases), "sweep", "case")
     interrupted = False
     tasks = [(c.index, case_fn, c.scenario) for c in cases]
     try:

@@ -325,8 +325,8 @@ def run_tradeoff(s, ns=DEFAULT_NS, cameras: list[CameraAccuracy] | None = None,
                 keys.append(("total", i, j, seed))
     bar = None
     if progress:
-        from tqdm import tqdm  # noqa: PLC0415
-        bar = tqdm(total=len(jobs), desc="tradeoff", unit="run", file=sys.stderr, leave=False)
+        from .progress import progress_bar  # noqa: PLC0415
+        bar = progress_bar(len(jobs), "tradeoff", "run")
     results = []
     if workers > 1 and len(jobs) > 1:
         with ProcessPoolExecutor(max_workers=workers) as ex:
