@@ -17,6 +17,9 @@ from twin.cli import main
     (["run", "/nonexistent/scenario.toml"], "not found"),
     (["run", "no-such-scenario"], "unknown scenario"),
     (["run", "default", "--set", "nonsense"], "KEY=VALUE"),
+    (["run", "default", "--set", "controller.kind=\"smith\"", "--set", "controller.model=\"eq5.1\"",
+      "--set", "controller.model_friction_scale=0.9"], "needs a model with friction"),
+    (["compare", "default", "--controllers", "encoder-pi@continuous"], "already continuous"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, words, capsys, tmp_path):
     out = tmp_path / "out"

@@ -123,12 +123,67 @@ def test_two_stream_extrapolation_equals_residual_extrapolation():
     assert np.allclose(sp.residual_mm, expect)
 
 
+def _drive(sp, n, every, reference_mm, rng):
+    """Run the estimator n cycles with a sample every ``every`` cycles (released at once
+    here; the delay only places the future point); returns the residual per cycle."""
+    out = []
+    for k in range(n):
+        rel = [Measurement(k, k, (reference_mm[k] + rng.normal(0, 0.01, 2)) * 1e-3)] if k % every == 0 else []
+        sp.estimate(k, rel)
+        out.append(sp.residual_mm.copy())
+        sp.after_control(k, rng.normal(0, 1, 2))
+    return np.array(out)
+
+
+def _sine_reference_m(n):
+    t = np.arange(n + 400) * 0.002
+    return np.column_stack([1e-3 * np.sin(2 * np.pi * 0.2 * t), np.zeros_like(t)])
+
+
+def test_tracking_error_anchor_first_order_is_the_held_residual():
+    """Each stream's future point carries its own last tracking error, so the reference
+    cancels in the residual and interp1 (one sample + the future point) holds it: ZOH."""
+    ref = _sine_reference_m(400)
+    kw = dict(reference_m=ref, delay_cycles=50, interval_cycles=50)
+    held = _drive(SmithPredictor(EQ_5_3, "zoh", **kw), 400, 50, ref * 1e3, np.random.default_rng(3))
+    interp = _drive(SmithPredictor(EQ_5_3, "interp1", interpolation_anchor="tracking-error", **kw),
+                    400, 50, ref * 1e3, np.random.default_rng(3))
+    assert np.allclose(interp, held, atol=1e-12)
+    reference_anchor = _drive(SmithPredictor(EQ_5_3, "interp1", **kw), 400, 50, ref * 1e3,
+                              np.random.default_rng(3))
+    assert not np.allclose(reference_anchor, held, atol=1e-6)   # the reference does enter there
+
+
+def test_reference_anchor_future_point_is_the_current_model_tracking_error():
+    """'reference': at t+P the residual is r(k) - ym(k), the residual if the plant were on
+    the reference now (Eqs. 6.4-6.6 with PM advanced along the reference)."""
+    ref = _sine_reference_m(400)
+    sp = SmithPredictor(EQ_5_3, "interp1", reference_m=ref, delay_cycles=50, interval_cycles=50)
+    sp.reset(np.zeros(2))
+    _drive(sp, 151, 50, ref * 1e3, np.random.default_rng(4))
+    k = 200                                   # = latest release (150) + P: the future node
+    sp.estimate(k, [])
+    assert sp.residual_mm == pytest.approx(ref[k] * 1e3 - sp.model_output_mm, abs=1e-12)
+
+
+def test_unknown_anchor_is_refused():
+    with pytest.raises(ValueError, match="tracking-error"):
+        SmithPredictor(EQ_5_3, "interp2", reference_m=np.zeros((10, 2)), interpolation_anchor="future")
+
+
+def test_tracking_error_anchor_beats_smith_on_the_tf_plant():
+    timing = ["sensor.delay_ms=100", "sensor.interval_cycles=50", "controller.interpolation_anchor='tracking-error'"]
+    smith = rms("controller.kind='smith'", *timing)
+    assert rms(*modified("interp2", 1.0), *timing) < 0.8 * smith
+
+
 def test_from_scenario_maps_the_keys():
     s = tf_case(*modified("interp2", 1.5), "sensor.delay_ms=100", "sensor.interval_cycles=50")
     from twin.assembly import assemble
     est = assemble(s).controller.estimator
     assert isinstance(est, SmithPredictor)
     assert (est.path_prediction, est.kp2, est.delay, est.interval) == ("interp2", 1.5, 50, 50)
+    assert est.anchor == "reference"
     s = tf_case("controller.kind='smith'")
     assert assemble(s).controller.estimator.path_prediction == "zoh"
 

@@ -57,3 +57,31 @@ def test_direct_sensing_beats_the_encoder_path_on_an_as_built_table():
     s = load_scenario("as-built", ["sensor.kind=\"emulated\""])
     rows = {n: m["rms_planar_error_um"] for n, _, m in compare(s, ["encoder-pi", "smith+corrector"])}
     assert rows["smith+corrector"] <= rows["encoder-pi"] / 3
+
+
+INTERP2_C = ["controller.kind=\"modified-smith\"", "controller.path_prediction=\"interp2\"",
+             "controller.corrector_gain=1.0"]
+CONTINUOUS = ["sensor.delay_ms=0", "sensor.interval_cycles=1"]
+TRACKING = ["controller.interpolation_anchor=\"tracking-error\""]
+
+
+def test_tracking_error_interpolation_keeps_the_continuous_level():
+    """With the identified model the plain Smith predictor already matches continuous
+    vision; interpolation whose future points carry the measured tracking error keeps
+    that (<= 1.5x continuous, within 10 % of Smith), while the literal reference anchor
+    feeds the tracking error back as zero and loses loop gain."""
+    smith = _rms(["controller.kind=\"smith\""])
+    tracking = _rms(INTERP2_C + TRACKING)
+    assert tracking <= 1.5 * _rms(INTERP2_C + TRACKING + CONTINUOUS)
+    assert tracking <= 1.1 * smith
+    assert _rms(INTERP2_C) > 1.5 * smith
+
+
+@pytest.mark.parametrize("anchor", ["reference", "tracking-error"])
+def test_interpolation_with_corrector_beats_smith_once_the_model_has_drifted(anchor):
+    """A model whose friction is 10 % low (the plant drifted since identification): the
+    residual now moves between samples and interp2 + corrector beats the plain Smith
+    predictor, as on the dissertation's hardware (-58 %)."""
+    drifted = ["controller.model_friction_scale=0.9"]
+    smith = _rms(drifted + ["controller.kind=\"smith\""])
+    assert _rms(drifted + INTERP2_C + [f"controller.interpolation_anchor=\"{anchor}\""]) < 0.7 * smith

@@ -67,11 +67,21 @@ def build_model(s: Scenario):
     if choice == "auto":
         choice = "eq5.3" if s.plant.kind == "transfer-function" else "identified"
     if choice == "eq5.1":
-        return EQ_5_1.copy()
-    if choice == "eq5.3":
-        return EQ_5_3.copy()
-    from .identify import identified_model  # noqa: PLC0415 - runs a sweep the first time
-    return identified_model(s, with_friction=choice == "identified")
+        model = EQ_5_1.copy()
+    elif choice == "eq5.3":
+        model = EQ_5_3.copy()
+    else:
+        from .identify import identified_model  # noqa: PLC0415 - runs a sweep the first time
+        model = identified_model(s, with_friction=choice == "identified")
+    scale = s.controller.model_friction_scale
+    if scale == 1.0:
+        return model
+    if not hasattr(model, "coulomb_v"):
+        raise UsageError(f"controller.model_friction_scale = {scale:g} needs a model with friction, but "
+                         f"controller.model = '{s.controller.model}' is the linear '{choice}': use "
+                         "controller.model = \"identified\" on the MuJoCo plant, or leave the scale at 1")
+    from .friction_model import CoulombTF  # noqa: PLC0415
+    return CoulombTF(model.num, model.den, model.delay, model.dt, model.coulomb_v * scale)
 
 
 def build_estimator(s: Scenario, reference: np.ndarray):

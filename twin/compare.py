@@ -5,7 +5,9 @@ A set-up is named like ``metrics.json``'s controller field, plus the sensor:
 - ``encoder-pi``: PI on the encoders + nominal kinematics (the classic path);
 - ``vision-pi``: PI on the held vision measurement (the scenario's sensor);
 - ``smith``: Smith predictor, ZOH residual, on vision;
-- ``modified-smith/interp2+corrector`` (any prediction, with or without ``+corrector``).
+- ``modified-smith/interp2+corrector`` (any prediction, with or without ``+corrector``);
+- any vision set-up + ``@continuous``: the same controller on emulated vision taken every
+  cycle with no delay, the yardstick for what the camera's timing costs.
 """
 
 from __future__ import annotations
@@ -24,8 +26,18 @@ DEFAULT_SETUPS = ("encoder-pi", "vision-pi", "smith", "smith+corrector", "modifi
                   "modified-smith/interp2+corrector")
 
 
+CONTINUOUS = "@continuous"
+
+
 def setup_overrides(name: str, s: Scenario) -> dict:
     """Scenario sections to change for the set-up ``name`` (see the module doc)."""
+    if name.endswith(CONTINUOUS):
+        base = name.removesuffix(CONTINUOUS)
+        if base == "encoder-pi":
+            raise UsageError(f"'{name}': {CONTINUOUS} is for vision set-ups; encoder-pi is already continuous")
+        over = setup_overrides(base, s)
+        over["sensor"] = {"kind": "emulated", "delay_ms": 0.0, "interval_cycles": 1}
+        return over
     vision_kind = s.sensor.kind if s.sensor.kind != "encoder" else "emulated"
     gain = s.controller.corrector_gain or 1.0
     if name == "encoder-pi":
@@ -43,7 +55,8 @@ def setup_overrides(name: str, s: Scenario) -> dict:
                 "controller": {"kind": "modified-smith", "path_prediction": prediction,
                                "corrector_gain": gain if corrector else 0.0}}
     raise UsageError(f"unknown controller set-up '{name}': use encoder-pi, vision-pi, smith[+corrector] or "
-                     f"modified-smith/PREDICTION[+corrector] with PREDICTION one of {', '.join(PATH_PREDICTIONS)}")
+                     f"modified-smith/PREDICTION[+corrector], each optionally {CONTINUOUS}, "
+                     f"with PREDICTION one of {', '.join(PATH_PREDICTIONS)}")
 
 
 def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None):
@@ -58,16 +71,26 @@ def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None):
     return out
 
 
+def _cell(x: float, width: int) -> str:
+    return f"{x:{width}.2f}" if np.isfinite(x) else "-".rjust(width)
+
+
 def format_table(rows) -> str:
-    base = next((m for n, _, m in rows if n == "encoder-pi"), None)
-    head = f"{'controller set-up':36s}{'true RMS um':>12s}{'true max um':>12s}{'believed RMS':>13s}{'vision RMS':>11s}{'vs encoder':>11s}"
+    """The comparison as text: one row per set-up, ratios to the encoder path and, where
+    the same controller also ran ``@continuous``, to continuous vision."""
+    by_name = {n: m for n, _, m in rows}
+    base = by_name.get("encoder-pi")
+    head = (f"{'controller set-up':48s}{'true RMS um':>12s}{'true max um':>12s}{'believed RMS':>13s}"
+            f"{'vision RMS':>11s}{'vs encoder':>11s}{'vs contin.':>11s}")
     lines = [head, "-" * len(head)]
     for name, _, m in rows:
         v = m["vision"]["rms_measurement_error_um"] if m["vision"] else float("nan")
         ratio = m["rms_planar_error_um"] / base["rms_planar_error_um"] if base else float("nan")
+        cont = by_name.get(name + CONTINUOUS)
+        vs_cont = m["rms_planar_error_um"] / cont["rms_planar_error_um"] if cont else float("nan")
         believed = m["encoder_believed_rms_error_um"] if name == "encoder-pi" else float("nan")
-        lines.append(f"{name:36s}{m['rms_planar_error_um']:12.2f}{m['max_planar_error_um']:12.2f}"
-                     f"{believed:13.2f}{v:11.2f}{ratio:11.2f}")
+        lines.append(f"{name:48s}{_cell(m['rms_planar_error_um'], 12)}{_cell(m['max_planar_error_um'], 12)}"
+                     f"{_cell(believed, 13)}{_cell(v, 11)}{_cell(ratio, 11)}{_cell(vs_cont, 11)}")
     lines.append("true = the tool point against the display; believed = what the encoder path thinks its error is")
     return "\n".join(lines)
 

@@ -128,6 +128,12 @@ class ControllerConfig:
         "doc": "Coulomb friction feedforward: the model's friction voltage x sign of the reference velocity"})
     model: str = _c("auto", ("auto", "eq5.1", "eq5.3", "identified", "identified-linear"),
                     "Smith model: auto = Eq. 5.3 on the TF plant, the identified twin (with friction) on MuJoCo")
+    interpolation_anchor: str = _c("reference", ("reference", "tracking-error"),
+                                   "interp1-3 future point: the reference itself (Eqs. 6.4-6.6), or the reference "
+                                   "shifted by each stream's last measured tracking error")
+    model_friction_scale: float = _f(1.0, 0.0, 10.0,
+                                     "scale on the identified model's Coulomb friction: a model that has drifted "
+                                     "from the plant since identification (1 = as identified)")
 
 
 @dataclass

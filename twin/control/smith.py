@@ -30,14 +30,29 @@ this class does the same: both streams keep their samples, each is extrapolated 
 interpolated, and em^ = PA - PM.  For extrapolation both are the same linear operator on
 the same sample times, so PA(y) - PM(ym) is exactly the extrapolated residual.
 
-For interpolation PA's future point is the a priori reference, y(t+P) = r(t+P) (Eqs.
-6.4-6.6).  The text does not say what PM's future point is.  Giving PM r(t+P) too would
-make the residual's future point zero, i.e. assume the model has no drift by t+P; on
-the transfer-function plant (Eq. 5.3 model, 7 % gain mismatch) that is 33 um against
-9 um for the plain Smith predictor at 100 ms | 50 cycles.  So PM's future point is the
-model advanced by the reference's motion, ym(t+P) = ym(k) + r(t+P) - r(k): the model
-follows the reference as the plant is assumed to, and the residual's future point
-becomes r(k) - ym(k).  It is recomputed every cycle from the current model output.
+For interpolation the future points are where the a priori reference puts each stream
+at t+P; ``interpolation_anchor`` says how:
+
+``"reference"`` (default, the dissertation's Eqs. 6.4-6.6)
+    PA's future point is the reference itself, y(t+P) = r(t+P): the plant is assumed on
+    the reference by t+P.  The text does not say what PM's future point is.  Giving PM
+    r(t+P) too would make the residual's future point zero, i.e. assume the model has no
+    drift by t+P; on the transfer-function plant (Eq. 5.3 model, 7 % gain mismatch) that
+    is 33 um against 9 um for the plain Smith predictor at 100 ms | 50 cycles.  So PM's
+    future point is the model advanced by the reference's motion, ym(t+P) = ym(k) +
+    r(t+P) - r(k), recomputed every cycle: the residual's future point becomes r(k) -
+    ym(k), the *current* residual if the plant is on the reference now.  That is what
+    helps when the model drifts fast (the dissertation's linear model on a leadscrew
+    with friction: interp2 + corrector halves the Smith error); its cost is that the
+    plant's own tracking error e = r - y is fed back as if it were zero, a loss of loop
+    gain that shows once the model is good (identified friction model: 4.2 um against
+    1.9 um for the plain Smith predictor on the default sine).
+``"tracking-error"``
+    each stream's future point is the reference shifted by that stream's last measured
+    tracking error: y(t+P) = r(t+P) - (r(c) - y(c)) and ym(t+P) = r(t+P) - (r(c) -
+    ym(c)), c the latest capture.  The reference cancels in the residual, whose future
+    point is the latest residual y(c) - ym(c): a hold that bends along the trend of the
+    last samples.  It never loses much to ZOH and gains where the model drifts slowly.
 
 **Model input corrector** (``corrector_gain`` = Kp2 in V/mm, Fig. 6-13/6-17): the model
 is driven by um = u + Kp2 * em^, pulling the model output towards the plant.
@@ -92,12 +107,21 @@ class SmithPredictor(FeedbackEstimator):
         The vision timing, used only to place the interpolation's future point and to
         bound how far a prediction may run past its data when samples are lost.
     n_axes : int
+    interpolation_anchor : str
+        ``reference`` or ``tracking-error``: the interpolation's future points (see the
+        module doc).
     """
+
+    ANCHORS = ("reference", "tracking-error")
 
     def __init__(self, model: DiscreteTF, path_prediction: str = "zoh", corrector_gain_v_per_mm: float = 0.0,
                  reference_m: np.ndarray | None = None, delay_cycles: int = 0, interval_cycles: int = 1,
-                 n_axes: int = 2):
+                 n_axes: int = 2, interpolation_anchor: str = "reference"):
         samples_needed(path_prediction)           # validates the name
+        if interpolation_anchor not in self.ANCHORS:
+            raise ValueError(f"unknown interpolation anchor {interpolation_anchor!r}: "
+                             f"allowed {', '.join(self.ANCHORS)}")
+        self.anchor = interpolation_anchor
         self.path_prediction = path_prediction
         self.interpolating = path_prediction in INTERPOLATION_ORDER
         self.n_samples = samples_needed(path_prediction)
@@ -118,7 +142,8 @@ class SmithPredictor(FeedbackEstimator):
         """Build from a scenario's ``[controller]`` and ``[sensor]`` keys."""
         c = s.controller
         pp = "zoh" if c.kind == "smith" else c.path_prediction
-        return cls(model, pp, c.corrector_gain, reference, s.delay_cycles, s.interval)
+        return cls(model, pp, c.corrector_gain, reference, s.delay_cycles, s.interval,
+                   interpolation_anchor=c.interpolation_anchor)
 
     # -- FeedbackEstimator -------------------------------------------------------------
 
@@ -191,13 +216,20 @@ class SmithPredictor(FeedbackEstimator):
             t_f = self._latest_release + self.horizon
             last = len(self.reference_mm) - 1
             r_f = self.reference_mm[min(t_f, last), : self.n_axes]
-            r_k = self.reference_mm[min(k, last), : self.n_axes]
-            # PA's future point: the plant is on the reference at t+P.  PM's: the model
-            # moves as the reference does from now to t+P.  (r(t+P) for both would drive
-            # the residual to zero at t+P and throw away the model drift it must carry.)
-            m_f = self.model_output_mm + (r_f - r_k)
+            if self.anchor == "reference":
+                # PA: the plant is on the reference at t+P.  PM: the model moves as the
+                # reference does from now to t+P.  (r(t+P) for both would drive the
+                # residual to zero at t+P and throw away the model drift it must carry.)
+                r_k = self.reference_mm[min(k, last), : self.n_axes]
+                p_f = r_f
+                m_f = self.model_output_mm + (r_f - r_k)
+            else:
+                # each stream stays as far off the reference as at its latest capture
+                r_c = self.reference_mm[min(int(t[-1]), last), : self.n_axes]
+                p_f = r_f - (r_c - plant[-1])
+                m_f = r_f - (r_c - model[-1])
             nodes = np.append(t, float(t_f))
-            plant = np.vstack([plant, r_f])
+            plant = np.vstack([plant, p_f])
             model = np.vstack([model, m_f])
             t_eval = min(float(k), float(t_f))
         else:
