@@ -1,7 +1,10 @@
 """Cost of the whole loop against bare physics, for the default encoder scenario.
 
-Both are measured in this run on this machine: the bare loop is ``mj_step`` over the
-same number of physics steps on the same compiled model, with nothing else.
+Both are measured in this run on this machine.  The bare loop is ``mj_step`` over the
+same physics steps on the same compiled model, replaying the voltages the loop applied:
+the same motion, so the solver meets the same friction and contact constraints (a table
+left at rest costs the solver less, which would flatter nothing and mislead).  What the
+ratio shows is the Python around the physics: sensor, controller, logging.
 """
 
 from __future__ import annotations
@@ -9,6 +12,7 @@ from __future__ import annotations
 import time
 
 import mujoco
+import numpy as np
 
 from twin.assembly import assemble
 from twin.loop import simulate
@@ -21,21 +25,27 @@ def measure(duration_s: float = 10.0, repeats: int = 3) -> dict:
     for _ in range(repeats):
         parts = assemble(s)
         t0 = time.perf_counter()
-        simulate(s, parts=parts)
+        run = simulate(s, parts=parts)
         best_loop = min(best_loop, time.perf_counter() - t0)
     table = assemble(s).plant
     m, d = table.model, table.data
-    n = s.n_cycles
+    n, ctrl = s.n_cycles, table._ctrl_slice
+    volts = [row for row in run.voltage_v]
     best_bare = float("inf")
     for _ in range(repeats):
-        table.reset([0.0, 0.0])
+        table.reset(run.reference_m[0])
         t0 = time.perf_counter()
-        for _ in range(n):
+        for k in range(n):
+            if k == n - 1:
+                last_carriage = table.carriage_position_m().copy()
+            d.ctrl[ctrl] = volts[k]
             mujoco.mj_step(m, d, nstep=table.n_substeps)
         best_bare = min(best_bare, time.perf_counter() - t0)
+    # the replay must have moved the table as the loop did, or the baseline is not the same physics
+    drift_m = float(np.max(np.abs(last_carriage - run.carriage_m[-1])))
     return {"simulated_s": duration_s, "physics_steps": n * table.n_substeps, "loop_s": best_loop,
             "bare_mj_step_s": best_bare, "real_time_factor": duration_s / best_loop,
-            "loop_over_bare": best_loop / best_bare}
+            "loop_over_bare": best_loop / best_bare, "replay_end_difference_m": drift_m}
 
 
 def main() -> dict:
@@ -45,6 +55,8 @@ def main() -> dict:
     print(f"  whole loop         {r['loop_s'] * 1e3:8.1f} ms   real-time factor {r['real_time_factor']:.1f}x")
     print(f"  bare mj_step loop  {r['bare_mj_step_s'] * 1e3:8.1f} ms")
     print(f"  loop / bare        {r['loop_over_bare']:8.2f}x")
+    print(f"  (bare loop replays the loop's voltages; carriages at the last cycle differ by "
+          f"{r['replay_end_difference_m'] * 1e6:.2f} um)")
     return r
 
 

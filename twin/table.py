@@ -40,6 +40,16 @@ MODEL_PATH = Path(__file__).resolve().parent.parent / "models" / "xy_table.xml"
 AXES = ("x", "y")
 
 
+def _strided_view(array: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``array[index]`` as a view when the indices are evenly spaced (else a copy each read
+    would be needed, so refuse: the callers rely on it tracking the buffer)."""
+    index = np.asarray(index)
+    step = int(index[1] - index[0]) if index.size > 1 else 1
+    if step <= 0 or np.any(np.diff(index) != step):
+        raise ValueError(f"joint addresses {index.tolist()} are not evenly spaced")
+    return array[int(index[0]): int(index[-1]) + 1: step]
+
+
 class XYTable:
     """The physical plant: two leadscrew axes in MuJoCo.
 
@@ -90,6 +100,13 @@ class XYTable:
         if self._actuators != [0, 1]:
             raise ValueError("the MJCF must declare x_motor then y_motor first (the hot loop writes ctrl[0:2])")
         self._ctrl_slice = slice(0, 2)
+        # views onto MjData's fixed buffers, made once: the hot loop reads them every cycle
+        # and MjData's attribute access builds a new numpy wrapper on each call
+        d = self.data
+        self._ctrl = d.ctrl[self._ctrl_slice]
+        self._tool_xy = d.site_xpos[self._tool, :2]
+        self._rotor_q = _strided_view(d.qpos, self._qa["rotor"])
+        self._carriage_q = _strided_view(d.qpos, self._qa["carriage"])
         self._apply_drive()
         self._apply_geometry()
         self.set_friction(self.machine.friction)
@@ -196,9 +213,9 @@ class XYTable:
     def step(self, voltage_v) -> None:
         """Apply motor voltages (clipped to the limit) for one control period."""
         d = self.data
-        d.ctrl[self._ctrl_slice] = voltage_v
+        self._ctrl[:] = voltage_v
         if self.machine.drive_offset_v:
-            d.ctrl[self._ctrl_slice] += self.machine.drive_offset_v
+            self._ctrl += self.machine.drive_offset_v
         if self.machine.thermal_ramp_ppm_per_s:
             self._set_lead(d.time)
         while self._schedule and self._schedule[0][0] <= d.time:
@@ -212,18 +229,18 @@ class XYTable:
     # -- readings -----------------------------------------------------------------------
     def true_position_m(self) -> np.ndarray:
         """The tool point in the display (world) frame."""
-        return self.data.site_xpos[self._tool, :2].copy()
+        return self._tool_xy.copy()
 
     def encoder_position_m(self) -> np.ndarray:
         """What the encoders + nominal kinematics believe the tool position is."""
         if self._encoder is None:  # read once per control period (loop and sensor both ask)
-            q, c, (ix, iy) = self.data.qpos, self._counts_per_m, self._qa["rotor"]
-            self._encoder = np.array((round(q[ix] * c), round(q[iy] * c))) * self.encoder_count_m
+            counts = np.rint(self._rotor_q * self._counts_per_m)
+            self._encoder = counts * self.encoder_count_m
         return self._encoder
 
     def carriage_position_m(self) -> np.ndarray:
         """The carriages' joint coordinates along their own guideways (for drawing)."""
-        return self.data.qpos[self._qa["carriage"]]
+        return self._carriage_q.copy()
 
     def coupling_violation_m(self) -> np.ndarray:
         """How far each soft coupling is from exact: x/y lead, x/y nut link, x/y bow (m).

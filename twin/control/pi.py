@@ -46,19 +46,21 @@ class PILaw:
 
     def update(self, error_m: np.ndarray, feedforward_v: np.ndarray | float = 0.0) -> np.ndarray:
         """Voltage for this cycle from the error (m) plus any feedforward (V)."""
-        # plain floats per axis: on two-element arrays numpy's per-call overhead is most of
-        # the cost of the whole control law
-        scalar_ff = np.isscalar(feedforward_v)
-        out = np.empty(self.n_axes)
-        kc, ki_dt, limit, integral = self.kc, self.ki_dt, self.limit, self.integral
-        for i in range(self.n_axes):
-            e = float(error_m[i])
+        # plain Python floats per axis: on two-element arrays numpy's per-call overhead is
+        # most of the cost of the whole control law
+        errors = error_m.tolist()
+        ffs = [feedforward_v] * self.n_axes if np.isscalar(feedforward_v) else feedforward_v.tolist()
+        kc, ki_dt, limit = self.kc, self.ki_dt, self.limit
+        integral = self.integral.tolist()
+        out = []
+        for i, (e, ff) in enumerate(zip(errors, ffs)):
             trial = integral[i] + ki_dt * e
-            u = kc * e + trial + (feedforward_v if scalar_ff else float(feedforward_v[i]))
+            u = kc * e + trial + ff
             # integrate only inside the limit, or where the error pulls the output back
             if abs(u) > limit and u * e > 0.0:
                 u -= trial - integral[i]
             else:
                 integral[i] = trial
-            out[i] = limit if u > limit else (-limit if u < -limit else u)
-        return out
+            out.append(limit if u > limit else (-limit if u < -limit else u))
+        self.integral[:] = integral
+        return np.array(out)
