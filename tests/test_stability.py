@@ -74,3 +74,23 @@ def test_cli_set_without_scenario_is_bad_input(capsys):
     from twin.cli import main
     assert main(["stability", "--set", "sensor.delay_ms=100"]) == 2
     assert "needs a SCENARIO" in capsys.readouterr().err
+
+
+def test_tracking_error_interp1_has_the_zoh_loop():
+    """interp1 with the tracking-error anchor holds the residual (the reference cancels),
+    so its periodic loop is the ZOH loop, eigenvalue for eigenvalue."""
+    zoh = DEFAULT_SETUP.with_(kp2=1.0)
+    interp1 = zoh.with_(path_prediction="interp1", interpolation_anchor="tracking-error")
+    assert spectral_radius(interp1) == pytest.approx(spectral_radius(zoh), abs=1e-12)
+    assert spectral_radius(interp1.with_(interpolation_anchor="reference")) != pytest.approx(
+        spectral_radius(zoh), abs=1e-6)
+
+
+def test_scenario_keys_reach_the_analysis():
+    from twin.scenario import load_scenario
+    from twin.stability import setups_from_scenario
+    s = load_scenario("default", ['controller.kind="modified-smith"', 'controller.path_prediction="interp2"',
+                                  'controller.interpolation_anchor="tracking-error"', "sensor.delay_ms=100",
+                                  "sensor.interval_cycles=50"])
+    main = setups_from_scenario(s)[0]
+    assert (main.path_prediction, main.interpolation_anchor, main.delay_cycles) == ("interp2", "tracking-error", 50)

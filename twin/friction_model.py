@@ -83,6 +83,10 @@ class CoulombTF(DiscreteTF):
         self._y_now += dy
         return self._y_now
 
+    @property
+    def state(self):
+        raise TypeError("a friction model is not linear: it has no state for a linear analysis")
+
     def copy(self) -> "CoulombTF":
         return CoulombTF(self.num, self.den, self.delay, self.dt, self.coulomb_v)
 

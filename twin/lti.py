@@ -62,6 +62,15 @@ class DiscreteTF:
         """The current output y(k), which depends only on past inputs."""
         return float(self._y[0])
 
+    @property
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The filter's memory, live: (u(k), u(k-1), ...) and (y(k), y(k-1), ...).
+
+        Writing into these arrays sets the state; linear analyses (``twin stability``)
+        perturb it in place.
+        """
+        return self._u, self._y
+
     def step(self, u: float) -> float:
         """Feed u(k) and return y(k + 1) = sum b_i u(k+1-d-i) - sum a_j y(k+1-j)."""
         self._u[1:] = self._u[:-1]

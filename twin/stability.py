@@ -15,14 +15,13 @@ variable*.  The axes are independent copies of the same loop, so setting the sta
 axis i to the i-th unit vector and running P cycles on a zero reference gives column i
 of M.  The state is every number the future depends on:
 
-- plant and model transfer functions: input and output histories (``DiscreteTF._u``,
-  ``._y``);
+- plant and model transfer functions: input and output histories (``DiscreteTF.state``);
 - the PI integrator;
 - the model outputs remembered at cycles still awaiting their measurement
-  (``SmithPredictor._ym_hist``, the window a delayed sample reaches back into);
+  (``SmithPredictor.model_output_at``, the window a delayed sample reaches back into);
 - the Smith predictor's sample streams (plant and model samples of the path prediction,
-  the held residual for ZOH);
-- the measurements in flight in the delay line (``MeasurementSchedule._pending``).
+  the held residual for ZOH; ``SmithPredictor.sample_streams``);
+- the measurements in flight in the delay line (``MeasurementSchedule.in_flight``).
 
 The sample *times* are not state: after a warm-up they repeat every interval.
 
@@ -101,6 +100,8 @@ class LoopSetup:
         ``zoh`` ... ``interp3`` as in ``controller.path_prediction``.
     kp2 : float
         Model input corrector gain, V/mm.
+    interpolation_anchor : str
+        ``reference`` or ``tracking-error``, as ``controller.interpolation_anchor``.
     label : str
     """
 
@@ -113,6 +114,7 @@ class LoopSetup:
     averaging: int = 1
     path_prediction: str = "zoh"
     kp2: float = 0.0
+    interpolation_anchor: str = "reference"
     label: str = ""
 
     @property
@@ -167,7 +169,8 @@ class _LiftedLoop:
         self.schedule = MeasurementSchedule(setup.period, setup.delay_cycles, setup.averaging)
         self.sensor = _TruthSensor(self.schedule)
         self.estimator = SmithPredictor(setup.model, setup.path_prediction, setup.kp2, self.reference,
-                                        setup.delay_cycles, setup.period, n_axes=n_axes)
+                                        setup.delay_cycles, setup.period, n_axes=n_axes,
+                                        interpolation_anchor=setup.interpolation_anchor)
         self.pi = PILaw(setup.kc_v_per_mm * 1e3, setup.ti_s, dt, limit_v=np.inf, n_axes=n_axes)
         self.controller = FeedbackController(self.pi, self.estimator, self.reference, dt, 0.0)
         self.plant.reset(np.zeros(n_axes))
@@ -190,37 +193,29 @@ class _LiftedLoop:
                 out.append((f"{name}[{j}]", (lambda j=j: np.array([arr_of_axis(i)[j] for i in range(self.n)])),
                             (lambda v, j=j: [arr_of_axis(i).__setitem__(j, v[i]) for i in range(self.n)])))
 
-        p0 = self.plant.axes[0]
-        arr_slots("plant.u", lambda i: self.plant.axes[i]._u, len(p0._u))
-        arr_slots("plant.y", lambda i: self.plant.axes[i]._y, len(p0._y))
-        m0 = self.estimator.models[0]
-        arr_slots("model.u", lambda i: self.estimator.models[i]._u, len(m0._u))
-        arr_slots("model.y", lambda i: self.estimator.models[i]._y, len(m0._y))
+        for name, tfs in (("plant", self.plant.axes), ("model", self.estimator.models)):
+            for part, idx in (("u", 0), ("y", 1)):
+                arr_slots(f"{name}.{part}", lambda i, tfs=tfs, idx=idx: tfs[i].state[idx], len(tfs[0].state[idx]))
         pi = self.pi
         out.append(("pi.integral", lambda: pi.integral.copy(), lambda v: pi.integral.__setitem__(slice(None), v)))
         est = self.estimator
-        pending = self._pending_sorted()
+        in_flight = self.schedule.in_flight()
         # the model outputs a measurement in flight will be paired with (captured before k)
-        for c in sorted({int(e[2].capture_cycle) for e in pending if e[2].capture_cycle < k}):
-            out.append((f"ym_hist[k{c - k}]", (lambda c=c: est._ym_hist[c].copy()),
-                        (lambda v, c=c: est._ym_hist.__setitem__(c, v))))
-        for name, dq in (("plant_samples", est._plant), ("model_samples", est._model)):
+        for c in sorted({int(m.capture_cycle) for m in in_flight if m.capture_cycle < k}):
+            out.append((f"ym_hist[k{c - k}]", (lambda c=c: est.model_output_at(c).copy()),
+                        (lambda v, c=c: est.model_output_at(c).__setitem__(slice(None), v))))
+        for name, dq in zip(("plant_samples", "model_samples"), est.sample_streams):
             for j in range(len(dq)):
                 out.append((f"{name}[{j}]", (lambda dq=dq, j=j: np.array(dq[j], dtype=float)),
                             (lambda v, dq=dq, j=j: dq.__setitem__(j, np.array(v, dtype=float)))))
-        for j in range(len(pending)):
-            out.append((f"in_flight[{j}]", (lambda j=j: self._pending_sorted()[j][2].position_m * 1e3),
-                        (lambda v, j=j: self._set_pending(j, v))))
+        for j in range(len(in_flight)):
+            out.append((f"in_flight[{j}]", (lambda j=j: self.schedule.in_flight()[j].position_m * 1e3),
+                        (lambda v, j=j: self._set_in_flight(j, v))))
         return out
 
-    def _pending_sorted(self):
-        return sorted(self.schedule._pending, key=lambda e: (e[0], e[1]))
-
-    def _set_pending(self, j, value_mm):
-        entry = self._pending_sorted()[j]
-        idx = self.schedule._pending.index(entry)
-        m = dataclasses.replace(entry[2], position_m=np.asarray(value_mm, dtype=float) * 1e-3)
-        self.schedule._pending[idx] = (entry[0], entry[1], m)
+    def _set_in_flight(self, j, value_mm):
+        m = self.schedule.in_flight()[j]
+        self.schedule.replace_in_flight(j, dataclasses.replace(m, position_m=np.asarray(value_mm, dtype=float) * 1e-3))
 
 
 def _warmup_cycles(setup: LoopSetup) -> int:
@@ -581,8 +576,9 @@ def setups_from_scenario(s=None) -> list[LoopSetup]:
     """The set-ups ``twin stability`` analyses: the scenario's, interp2 on the same timing, continuous.
 
     Without a scenario the issue's default set-up (100 ms | 50 cycles, ZOH + corrector).
-    A scenario gives its vision timing, PI gains, path prediction and model (``auto`` ->
-    Eq. 5.3: the plant of the analysis is always Eq. 5.1).
+    A scenario gives its vision timing, PI gains, path prediction, interpolation anchor and
+    model (``auto`` -> Eq. 5.3; ``identified`` -> its linear ARX; the plant of the analysis is
+    always Eq. 5.1).
     """
     if s is None:
         main = DEFAULT_SETUP
@@ -591,13 +587,16 @@ def setups_from_scenario(s=None) -> list[LoopSetup]:
         model = EQ_5_3.copy()
         if c.model == "eq5.1":
             model = EQ_5_1.copy()
-        elif c.model == "identified":
+        elif c.model in ("identified", "identified-linear"):
+            # the analysis is linear: the identified model's linear ARX (its friction term
+            # is a nonlinearity the monodromy matrix cannot hold)
             from .identify import identified_model  # noqa: PLC0415
-            model = identified_model(s)
+            model = identified_model(s, with_friction=False)
         pp = c.path_prediction if c.kind == "modified-smith" else "zoh"
         delay, interval = s.delay_cycles, s.interval
         main = LoopSetup(model=model, kc_v_per_mm=c.kc, ti_s=c.ti_s, delay_cycles=delay,
-                         interval_cycles=interval, averaging=s.sensor.averaging, path_prediction=pp)
+                         interval_cycles=interval, averaging=s.sensor.averaging, path_prediction=pp,
+                         interpolation_anchor=c.interpolation_anchor)
         main.label = f"{pp}_m, {delay * main.dt * 1e3:g} ms | {interval} cycles ({s.name})"
     out = [main]
     if main.path_prediction != "interp2" and (main.delay_cycles or main.period > 1):

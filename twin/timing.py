@@ -84,6 +84,16 @@ class MeasurementSchedule:
             out.append(heapq.heappop(self._pending)[2])
         return out
 
+    def in_flight(self) -> list[Measurement]:
+        """The measurements submitted and not yet released, in release order."""
+        return [e[2] for e in sorted(self._pending, key=lambda e: (e[0], e[1]))]
+
+    def replace_in_flight(self, j: int, measurement: Measurement) -> None:
+        """Put ``measurement`` in the place of ``in_flight()[j]`` (same release slot)."""
+        entry = sorted(self._pending, key=lambda e: (e[0], e[1]))[j]
+        idx = self._pending.index(entry)
+        self._pending[idx] = (entry[0], entry[1], measurement)   # same keys: the heap holds
+
     def reset(self) -> None:
         self._pending.clear()
         self._seq = 0

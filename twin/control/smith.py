@@ -177,6 +177,18 @@ class SmithPredictor(FeedbackEstimator):
         for m, u in zip(self.models, um):
             m.step(float(u))
 
+    # -- state, for linear analyses (twin stability) ----------------------------------
+
+    def model_output_at(self, cycle: int) -> np.ndarray:
+        """The model output remembered for ``cycle`` (mm per axis), live: a delayed sample
+        captured then will be paired with it."""
+        return self._ym_hist[cycle]
+
+    @property
+    def sample_streams(self) -> tuple[deque, deque]:
+        """PA's and PM's samples (plant and model positions at capture, mm), live, oldest first."""
+        return self._plant, self._model
+
     # -- internals ---------------------------------------------------------------------
 
     def _record(self, k: int, ym: np.ndarray) -> None:
