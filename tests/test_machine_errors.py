@@ -103,3 +103,23 @@ def test_same_seed_same_metrics():
         assert a[key] == b[key]
     c = compute_metrics(simulate(load_scenario("default", s[:-1] + ["run.seed=8"])))
     assert c["vision"]["rms_measurement_error_um"] != a["vision"]["rms_measurement_error_um"]
+
+
+def test_periodic_lead_error_matches_geometry_once_per_revolution():
+    """A 3 um once-per-revolution error on a 2 mm lead: the truth carries it, the encoder
+    does not, its period along the screw is the lead, and re-expanding the coupling every
+    control period keeps MuJoCo's coupling exact."""
+    r, gap = _check_error_is_unseen(SINE_10MM, ["machine.periodic_lead_error_um=3.0"])
+    assert np.max(np.abs(gap[:, 0])) == pytest.approx(3e-6, rel=0.1)
+    keep = r.t_s >= r.scenario.run.warmup_s
+    screw = r.encoder_m[keep, 0]
+    # project the gap on sin/cos of the screw angle for a few candidate periods
+    def amplitude(period_m):
+        phase = 2 * np.pi * screw / period_m
+        basis = np.column_stack([np.sin(phase), np.cos(phase), np.ones_like(phase)])
+        coef, *_ = np.linalg.lstsq(basis, gap[:, 0], rcond=None)
+        return float(np.hypot(coef[0], coef[1]))
+    assert amplitude(2e-3) == pytest.approx(3e-6, rel=0.05)
+    # (the sine dwells at its ends, so other periods are not orthogonal: some leakage)
+    assert amplitude(2e-3) > 3 * max(amplitude(1.5e-3), amplitude(3e-3))
+    assert max(compute_metrics(r)["coupling_violation_rms_um"].values()) < 0.1

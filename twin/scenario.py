@@ -82,6 +82,7 @@ class TrajectoryConfig:
 class MachineConfig:
     squareness_urad: float = _f(0.0, -20000.0, 20000.0, "Y guideway tilt towards -X (Sxy)")
     lead_error_um: float = _f(0.0, -2000.0, 2000.0, "cumulative lead error over the travel")
+    periodic_lead_error_um: float = _f(0.0, 0.0, 100.0, "once-per-revolution lead error, amplitude (screw wobble)")
     straightness_um: float = _f(0.0, -2000.0, 2000.0, "guideway bow over the travel (both axes)")
     backlash_um: float = _f(0.0, 0.0, 2000.0, "screw/nut play, full width")
     thermal_growth_ppm: float = _f(0.0, -1000.0, 1000.0, "screw growth at the start")

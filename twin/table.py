@@ -30,6 +30,8 @@ from .machine_errors import (
     DriveParameters,
     bow_polycoef,
     lead_polycoef,
+    local_lead_polycoef,
+    periodic_lead_error_m,
     y_guideway_axis,
 )
 from .scenario import MachineConfig
@@ -100,6 +102,9 @@ class XYTable:
         if self._actuators != [0, 1]:
             raise ValueError("the MJCF must declare x_motor then y_motor first (the hot loop writes ctrl[0:2])")
         self._ctrl_slice = slice(0, 2)
+        # the lead coupling changes during a run: thermal ramp, or the per-revolution error's
+        # local expansion following the screws
+        self._lead_moves = bool(self.machine.thermal_ramp_ppm_per_s or self.machine.periodic_lead_error_um)
         # views onto MjData's fixed buffers, made once: the hot loop reads them every cycle
         # and MjData's attribute access builds a new numpy wrapper on each call
         d = self.data
@@ -154,9 +159,14 @@ class XYTable:
         self._set_lead(0.0)
 
     def _set_lead(self, t_s: float):
-        c = lead_polycoef(self.machine, t_s)
-        for eq in self._eq_lead:
-            self.model.eq_data[eq, :5] = c
+        if not self.machine.periodic_lead_error_um:
+            c = lead_polycoef(self.machine, t_s)
+            for eq in self._eq_lead:
+                self.model.eq_data[eq, :5] = c
+            return
+        # the once-per-revolution error, re-expanded about where each screw is now
+        for eq, adr in zip(self._eq_lead, self._qa["rotor"]):
+            self.model.eq_data[eq, :5] = local_lead_polycoef(self.machine, t_s, self.data.qpos[adr], self.drive.lead_m)
 
     def set_friction(self, preset: str) -> None:
         """Change the lubrication state (App. F) now; the model stays as compiled otherwise."""
@@ -191,18 +201,18 @@ class XYTable:
         """At rest with the encoders reading ``position_m`` (all couplings satisfied)."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        self._set_lead(0.0)
         if self.machine.friction_schedule:
             self.set_friction(self.machine.friction)
         self._schedule = list(self.machine.friction_schedule)
         lead = lead_polycoef(self.machine, 0.0)
         bow = bow_polycoef(self.machine)
         for a, s in zip(AXES, np.asarray(position_m, dtype=float)):
-            nut = lead[0] + lead[1] * s
+            nut = lead[0] + lead[1] * s + periodic_lead_error_m(self.machine, s, self.drive.lead_m)
             d.qpos[self._q[f"{a}_rotor"]] = s
             d.qpos[self._q[f"{a}_nut"]] = nut
             d.qpos[self._q[f"{a}_carriage"]] = nut
             d.qpos[self._q[f"{a}_straightness"]] = bow[2] * nut ** 2
+        self._set_lead(0.0)                 # after the screws are placed: it expands about them
         mujoco.mj_forward(m, d)
         self._encoder = None
 
@@ -216,7 +226,7 @@ class XYTable:
         self._ctrl[:] = voltage_v
         if self.machine.drive_offset_v:
             self._ctrl += self.machine.drive_offset_v
-        if self.machine.thermal_ramp_ppm_per_s:
+        if self._lead_moves:
             self._set_lead(d.time)
         while self._schedule and self._schedule[0][0] <= d.time:
             self.set_friction(self._schedule.pop(0)[1])
@@ -250,9 +260,9 @@ class XYTable:
         """
         q, m = self.data.qpos, self.model
         rotor, nut, carriage, bow = (q[self._qa[j]] for j in ("rotor", "nut", "carriage", "straightness"))
-        lead = m.eq_data[self._eq_lead, :2]
+        lead = m.eq_data[self._eq_lead, :5]          # nut = sum_i c_i rotor^i (MuJoCo's joint coupling)
         out = np.empty(6)
-        out[0:2] = nut - (lead[:, 0] + lead[:, 1] * rotor)
+        out[0:2] = nut - np.einsum("ai,ai->a", lead, rotor[:, None] ** np.arange(5))
         gap = carriage - nut
         out[2:4] = gap if self._half_play <= 0 else np.sign(gap) * np.maximum(0.0, np.abs(gap) - self._half_play)
         out[4:6] = bow - m.eq_data[self._eq_bow, 2] * carriage ** 2
