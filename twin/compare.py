@@ -110,26 +110,47 @@ def write_csv(rows, path: Path) -> None:
 
 
 def plot_compare(rows, path: Path, magnify: float = 200.0) -> None:
-    """True tool path against the reference (error magnified) and planar error over time."""
+    """True tool path against the reference (error magnified) and planar error over time.
+
+    A set-up whose magnified error would dwarf the trajectory (a loop that diverged to the
+    end stops) is left out of the path panel, so it cannot squash the others to a dot,
+    and named in the legend; in the error panel the scale follows the others too.
+    """
     from .plotting import plt, save_figure  # noqa: PLC0415
-    fig, (ax_path, ax_err) = plt.subplots(1, 2, figsize=(13, 5.5), gridspec_kw={"width_ratios": [1, 1.4]})
+    fig, (ax_path, ax_err) = plt.subplots(1, 2, figsize=(13, 6.5), gridspec_kw={"width_ratios": [1, 1.4]},
+                                          layout="constrained")
     r0 = rows[0][1]
+    span = float(np.max(np.ptp(r0.reference_m, axis=0)))
     ax_path.plot(r0.reference_m[:, 0] * 1e3, r0.reference_m[:, 1] * 1e3, "k--", lw=1, label="reference")
-    for name, r, m in rows:
+    on_chart_max = []
+    for i, (name, r, m) in enumerate(rows):
+        colour = f"C{i % 10}"
         keep = r.t_s >= r.scenario.run.warmup_s
         e = (r.true_m - r.reference_m)[keep]
-        p = r.reference_m[keep] + magnify * e
-        ax_path.plot(p[:, 0] * 1e3, p[:, 1] * 1e3, lw=1, label=f"{name} ({m['rms_planar_error_um']:.1f} um RMS)")
-        ax_err.plot(r.t_s, np.linalg.norm(r.reference_m - r.true_m, axis=1) * 1e6, lw=0.8, label=name)
+        err_um = np.linalg.norm(r.reference_m - r.true_m, axis=1) * 1e6
+        off_chart = span > 0 and magnify * float(np.max(np.linalg.norm(e, axis=1))) > 0.5 * span
+        if off_chart:
+            ax_path.plot([], [], color=colour, lw=1,
+                         label=f"{name} ({m['rms_planar_error_um'] / 1e3:.3g} mm RMS: off this chart)")
+        else:
+            p = r.reference_m[keep] + magnify * e
+            ax_path.plot(p[:, 0] * 1e3, p[:, 1] * 1e3, color=colour, lw=1,
+                         label=f"{name} ({m['rms_planar_error_um']:.1f} um RMS)")
+            on_chart_max.append(float(np.max(err_um)))
+        ax_err.plot(r.t_s, err_um, color=colour, lw=0.8, label=name + (" (diverged)" if off_chart else ""))
     ax_path.set_aspect("equal")
     ax_path.set_xlabel("x (mm)")
     ax_path.set_ylabel("y (mm)")
     ax_path.set_title(f"true tool path, error magnified {magnify:g}x")
-    ax_path.legend(fontsize=7, loc="upper right")
+    ax_path.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2)
     ax_err.set_xlabel("time (s)")
     ax_err.set_ylabel("|reference - true| (um)")
     ax_err.set_yscale("log")
+    if on_chart_max and len(on_chart_max) < len(rows):
+        ax_err.set_ylim(1e-2, 5.0 * max(on_chart_max))
+    else:
+        ax_err.set_ylim(bottom=1e-2)
     ax_err.axvspan(0, r0.scenario.run.warmup_s, color="0.9", label="warm-up")
     ax_err.set_title(f"planar error of the true tool point: {r0.scenario.name}")
-    ax_err.legend(fontsize=7)
+    ax_err.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3)
     save_figure(fig, path, dpi=120)

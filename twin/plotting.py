@@ -16,7 +16,8 @@ __all__ = ["plt", "save_figure"]
 def save_figure(fig, path: Path, dpi: int = 120) -> None:
     """Write the figure to a temporary name, rename, close: never a half-written PNG."""
     path = Path(path)
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:       # a figure made with its own layout keeps it
+        fig.tight_layout()
     tmp = path.with_name(path.stem + ".tmp.png")
     fig.savefig(tmp, dpi=dpi)
     plt.close(fig)
