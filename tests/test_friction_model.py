@@ -85,3 +85,12 @@ def test_interpolation_with_corrector_beats_smith_once_the_model_has_drifted(anc
     drifted = ["controller.model_friction_scale=0.9"]
     smith = _rms(drifted + ["controller.kind=\"smith\""])
     assert _rms(drifted + INTERP2_C + [f"controller.interpolation_anchor=\"{anchor}\""]) < 0.7 * smith
+
+
+def test_with_the_dissertations_linear_model_interpolation_halves_the_smith_error():
+    """The dissertation's own model kind (linear ARX, no friction) drifts from the leadscrew
+    plant at every reversal; there the reference anchor pays: interp2 + corrector well
+    below plain Smith (the dissertation's hardware: -58 %)."""
+    linear = ["controller.model=\"identified-linear\"", "controller.friction_feedforward=false"]
+    smith = _rms(linear + ["controller.kind=\"smith\""])
+    assert _rms(linear + INTERP2_C) < 0.6 * smith
