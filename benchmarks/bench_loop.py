@@ -2,9 +2,11 @@
 
 Both are measured in this run on this machine.  The bare loop is ``mj_step`` over the
 same physics steps on the same compiled model, replaying the voltages the loop applied:
-the same motion, so the solver meets the same friction and contact constraints (a table
-left at rest costs the solver less, which would flatter nothing and mislead).  What the
-ratio shows is the Python around the physics: sensor, controller, logging.
+the same motion, so the solver meets the same friction and contact constraints.  (A
+table left at rest costs the solver about a quarter less, which would inflate the ratio:
+2.5x instead of 1.9x here.)  What the ratio shows is the Python around the physics:
+sensor, controller, logging, and the loop's ``mj_kinematics`` after each step, which the
+bare loop leaves out.
 """
 
 from __future__ import annotations
@@ -29,20 +31,25 @@ def measure(duration_s: float = 10.0, repeats: int = 3) -> dict:
         best_loop = min(best_loop, time.perf_counter() - t0)
     table = assemble(s).plant
     m, d = table.model, table.data
-    n, ctrl = s.n_cycles, table._ctrl_slice
-    volts = [row for row in run.voltage_v]
+    n, substeps = s.n_cycles, table.n_substeps
+    ctrl = d.ctrl[table._ctrl_slice]          # one view, as the loop holds
+    volts = list(run.voltage_v)
+
+    def replay(steps):
+        for k in range(steps):
+            ctrl[:] = volts[k]
+            mujoco.mj_step(m, d, nstep=substeps)
+
+    # the replay must move the table as the loop did, or it is not the same physics
+    table.reset(run.reference_m[0])
+    replay(n - 1)
+    drift_m = float(np.max(np.abs(table.carriage_position_m() - run.carriage_m[-1])))
     best_bare = float("inf")
     for _ in range(repeats):
         table.reset(run.reference_m[0])
         t0 = time.perf_counter()
-        for k in range(n):
-            if k == n - 1:
-                last_carriage = table.carriage_position_m().copy()
-            d.ctrl[ctrl] = volts[k]
-            mujoco.mj_step(m, d, nstep=table.n_substeps)
+        replay(n)
         best_bare = min(best_bare, time.perf_counter() - t0)
-    # the replay must have moved the table as the loop did, or the baseline is not the same physics
-    drift_m = float(np.max(np.abs(last_carriage - run.carriage_m[-1])))
     return {"simulated_s": duration_s, "physics_steps": n * table.n_substeps, "loop_s": best_loop,
             "bare_mj_step_s": best_bare, "real_time_factor": duration_s / best_loop,
             "loop_over_bare": best_loop / best_bare, "replay_end_difference_m": drift_m}

@@ -94,3 +94,10 @@ def test_with_the_dissertations_linear_model_interpolation_halves_the_smith_erro
     linear = ["controller.model=\"identified-linear\"", "controller.friction_feedforward=false"]
     smith = _rms(linear + ["controller.kind=\"smith\""])
     assert _rms(linear + INTERP2_C) < 0.6 * smith
+
+
+def test_continuous_setup_measures_every_cycle_whatever_the_averaging():
+    s = load_scenario("default", ["sensor.kind=\"emulated\"", "sensor.interval_cycles=50", "sensor.averaging=4",
+                                  "run.duration_s=1.5"])
+    (_, run, metrics), = compare(s, ["smith@continuous"])
+    assert metrics["vision"]["frames"] >= 0.9 * s.n_cycles

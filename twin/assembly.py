@@ -76,12 +76,7 @@ def build_model(s: Scenario):
     scale = s.controller.model_friction_scale
     if scale == 1.0:
         return model
-    if not hasattr(model, "coulomb_v"):
-        raise UsageError(f"controller.model_friction_scale = {scale:g} needs a model with friction, but "
-                         f"controller.model = '{s.controller.model}' is the linear '{choice}': use "
-                         "controller.model = \"identified\" on the MuJoCo plant, or leave the scale at 1")
-    from .friction_model import CoulombTF  # noqa: PLC0415
-    return CoulombTF(model.num, model.den, model.delay, model.dt, model.coulomb_v * scale)
+    return model.with_friction_scale(scale)    # the scenario refuses a scale on a linear model
 
 
 def build_estimator(s: Scenario, reference: np.ndarray):

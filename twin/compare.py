@@ -36,7 +36,7 @@ def setup_overrides(name: str, s: Scenario) -> dict:
         if base == "encoder-pi":
             raise UsageError(f"'{name}': {CONTINUOUS} is for vision set-ups; encoder-pi is already continuous")
         over = setup_overrides(base, s)
-        over["sensor"] = {"kind": "emulated", "delay_ms": 0.0, "interval_cycles": 1}
+        over["sensor"] = {"kind": "emulated", "delay_ms": 0.0, "interval_cycles": 1, "averaging": 1}
         return over
     vision_kind = s.sensor.kind if s.sensor.kind != "encoder" else "emulated"
     gain = s.controller.corrector_gain or 1.0
@@ -112,9 +112,10 @@ def write_csv(rows, path: Path) -> None:
 def plot_compare(rows, path: Path, magnify: float = 200.0) -> None:
     """True tool path against the reference (error magnified) and planar error over time.
 
-    A set-up whose magnified error would dwarf the trajectory (a loop that diverged to the
-    end stops) is left out of the path panel, so it cannot squash the others to a dot,
-    and named in the legend; in the error panel the scale follows the others too.
+    A set-up whose magnified error would dwarf the trajectory (more than half its span,
+    e.g. a loop that diverged to the end stops) is left out of the path panel, so it
+    cannot squash the others to a dot, and named in the legend with its RMS; the error
+    panel's scale then follows the others.
     """
     from .plotting import plt, save_figure  # noqa: PLC0415
     fig, (ax_path, ax_err) = plt.subplots(1, 2, figsize=(13, 6.5), gridspec_kw={"width_ratios": [1, 1.4]},
@@ -128,16 +129,17 @@ def plot_compare(rows, path: Path, magnify: float = 200.0) -> None:
         keep = r.t_s >= r.scenario.run.warmup_s
         e = (r.true_m - r.reference_m)[keep]
         err_um = np.linalg.norm(r.reference_m - r.true_m, axis=1) * 1e6
-        off_chart = span > 0 and magnify * float(np.max(np.linalg.norm(e, axis=1))) > 0.5 * span
+        worst = float(np.max(np.linalg.norm(e, axis=1))) if e.size else 0.0
+        off_chart = not np.isfinite(worst) or (span > 0 and magnify * worst > 0.5 * span)
         if off_chart:
             ax_path.plot([], [], color=colour, lw=1,
-                         label=f"{name} ({m['rms_planar_error_um'] / 1e3:.3g} mm RMS: off this chart)")
+                         label=f"{name} ({m['rms_planar_error_um']:.4g} um RMS: off this chart)")
         else:
             p = r.reference_m[keep] + magnify * e
             ax_path.plot(p[:, 0] * 1e3, p[:, 1] * 1e3, color=colour, lw=1,
                          label=f"{name} ({m['rms_planar_error_um']:.1f} um RMS)")
-            on_chart_max.append(float(np.max(err_um)))
-        ax_err.plot(r.t_s, err_um, color=colour, lw=0.8, label=name + (" (diverged)" if off_chart else ""))
+            on_chart_max.append(float(np.nanmax(err_um)) if np.any(np.isfinite(err_um)) else np.nan)
+        ax_err.plot(r.t_s, err_um, color=colour, lw=0.8, label=name + (" (off the path chart)" if off_chart else ""))
     ax_path.set_aspect("equal")
     ax_path.set_xlabel("x (mm)")
     ax_path.set_ylabel("y (mm)")
@@ -146,8 +148,9 @@ def plot_compare(rows, path: Path, magnify: float = 200.0) -> None:
     ax_err.set_xlabel("time (s)")
     ax_err.set_ylabel("|reference - true| (um)")
     ax_err.set_yscale("log")
-    if on_chart_max and len(on_chart_max) < len(rows):
-        ax_err.set_ylim(1e-2, 5.0 * max(on_chart_max))
+    top = [v for v in on_chart_max if np.isfinite(v) and v > 0]
+    if top and len(on_chart_max) < len(rows):
+        ax_err.set_ylim(1e-2, 5.0 * max(top))
     else:
         ax_err.set_ylim(bottom=1e-2)
     ax_err.axvspan(0, r0.scenario.run.warmup_s, color="0.9", label="warm-up")

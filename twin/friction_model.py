@@ -90,6 +90,10 @@ class CoulombTF(DiscreteTF):
     def copy(self) -> "CoulombTF":
         return CoulombTF(self.num, self.den, self.delay, self.dt, self.coulomb_v)
 
+    def with_friction_scale(self, scale: float) -> "CoulombTF":
+        """The same model with its friction times ``scale`` (a model the plant has drifted from)."""
+        return CoulombTF(self.num, self.den, self.delay, self.dt, self.coulomb_v * float(scale))
+
     def linear(self) -> DiscreteTF:
         """The model without its friction."""
         return DiscreteTF(self.num, self.den, self.delay, self.dt)

@@ -119,9 +119,9 @@ def local_lead_polycoef(machine, t_s: float, screw_m: float, lead_m: float = Dri
     :func:`lead_polycoef` plus the once-per-revolution error expanded to second order.
 
     A MuJoCo joint coupling is a polynomial, and a sine over the whole travel is not; the
-    twin re-expands it about the current screw position every control period, over which
-    the screw turns so little (at 20 mm/s, 40 um of a 2 mm lead) that the third-order
-    remainder stays under a nanometre.
+    twin re-expands it about the current screw position every control period.  The
+    third-order remainder is A (w ds)^3 / 6 for a screw travel ds in that period: at 20 mm/s
+    (ds = 40 um of a 2 mm lead) 3.3e-4 A, i.e. 1 nm for A = 3 um, 33 nm for the 100 um cap.
     """
     c = lead_polycoef(machine, t_s)
     amp = machine.periodic_lead_error_um * 1e-6
@@ -150,7 +150,8 @@ def y_guideway_axis(machine) -> np.ndarray:
     return np.array([-np.sin(s), np.cos(s), 0.0])
 
 
-def predicted_true_position(machine, screw_m, t_s: float = 0.0, nut_offset_m=(0.0, 0.0)) -> np.ndarray:
+def predicted_true_position(machine, screw_m, t_s: float = 0.0, nut_offset_m=(0.0, 0.0),
+                            lead_m: float = DriveParameters.lead_m) -> np.ndarray:
     """Where geometry puts the tool for given screw coordinates (no servo dynamics).
 
     ``nut_offset_m`` is the carriage's position inside the backlash, per axis.
@@ -159,8 +160,8 @@ def predicted_true_position(machine, screw_m, t_s: float = 0.0, nut_offset_m=(0.
     travel = machine.travel_mm * 1e-3
     eps = thermal_strain(machine, np.asarray(t_s, dtype=float))   # vectorised lead_polycoef
     c0, c1 = eps * travel / 2.0, 1.0 + machine.lead_error_um * 1e-6 / travel + eps
-    qx = c0 + c1 * screw[..., 0] + periodic_lead_error_m(machine, screw[..., 0]) + nut_offset_m[0]
-    qy = c0 + c1 * screw[..., 1] + periodic_lead_error_m(machine, screw[..., 1]) + nut_offset_m[1]
+    qx = c0 + c1 * screw[..., 0] + periodic_lead_error_m(machine, screw[..., 0], lead_m) + nut_offset_m[0]
+    qy = c0 + c1 * screw[..., 1] + periodic_lead_error_m(machine, screw[..., 1], lead_m) + nut_offset_m[1]
     b = bow_polycoef(machine)[2]
     axis = y_guideway_axis(machine)
     x = qx + axis[0] * qy + b * qy ** 2   # y carriage's bow is along x

@@ -20,6 +20,7 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -340,6 +341,8 @@ def _check(key: str, f: dataclasses.Field, value):
 
 
 def _check_range(key, value, rng):
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ScenarioError(f"{key} = {value!r}: expected a finite number")
     if not rng:
         return
     lo, hi = rng
@@ -358,6 +361,17 @@ def _check_schedule(key, value):
 
 
 def _check_consistency(s: Scenario):
+    c = s.controller
+    if c.model_friction_scale != 1.0:
+        linear = c.model in ("eq5.1", "eq5.3", "identified-linear") or (
+            c.model == "auto" and s.plant.kind == "transfer-function")
+        if linear:
+            raise ScenarioError(f"controller.model_friction_scale = {c.model_friction_scale:g} needs a model with "
+                                f"friction, but controller.model = '{c.model}' is linear here: use controller.model "
+                                "= \"identified\" on the MuJoCo plant, or leave the scale at 1")
+    if s.sensor.averaging > max(1, s.sensor.interval_cycles):
+        raise ScenarioError(f"sensor.averaging = {s.sensor.averaging} frames do not fit in an interval of "
+                            f"{s.sensor.interval_cycles} cycles: average at most interval_cycles frames")
     if s.run.warmup_s >= s.run.duration_s:
         raise ScenarioError(f"run.warmup_s = {s.run.warmup_s} must be shorter than run.duration_s = {s.run.duration_s}")
     if s.plant.kind == "transfer-function" and s.sensor.kind == "camera":

@@ -197,7 +197,7 @@ class _LiftedLoop:
             for part, idx in (("u", 0), ("y", 1)):
                 arr_slots(f"{name}.{part}", lambda i, tfs=tfs, idx=idx: tfs[i].state[idx], len(tfs[0].state[idx]))
         pi = self.pi
-        out.append(("pi.integral", lambda: pi.integral.copy(), lambda v: pi.integral.__setitem__(slice(None), v)))
+        out.append(("pi.integral", lambda: pi.integral, lambda v: setattr(pi, "integral", v)))
         est = self.estimator
         in_flight = self.schedule.in_flight()
         # the model outputs a measurement in flight will be paired with (captured before k)
@@ -215,7 +215,7 @@ class _LiftedLoop:
 
     def _set_in_flight(self, j, value_mm):
         m = self.schedule.in_flight()[j]
-        self.schedule.replace_in_flight(j, dataclasses.replace(m, position_m=np.asarray(value_mm, dtype=float) * 1e-3))
+        self.schedule.replace_in_flight(j, m._replace(position_m=np.asarray(value_mm, dtype=float) * 1e-3))
 
 
 def _warmup_cycles(setup: LoopSetup) -> int:

@@ -165,8 +165,8 @@ class XYTable:
                 self.model.eq_data[eq, :5] = c
             return
         # the once-per-revolution error, re-expanded about where each screw is now
-        for eq, adr in zip(self._eq_lead, self._qa["rotor"]):
-            self.model.eq_data[eq, :5] = local_lead_polycoef(self.machine, t_s, self.data.qpos[adr], self.drive.lead_m)
+        for eq, screw in zip(self._eq_lead, self._rotor_q):
+            self.model.eq_data[eq, :5] = local_lead_polycoef(self.machine, t_s, screw, self.drive.lead_m)
 
     def set_friction(self, preset: str) -> None:
         """Change the lubrication state (App. F) now; the model stays as compiled otherwise."""
@@ -244,8 +244,9 @@ class XYTable:
     def encoder_position_m(self) -> np.ndarray:
         """What the encoders + nominal kinematics believe the tool position is."""
         if self._encoder is None:  # read once per control period (loop and sensor both ask)
-            counts = np.rint(self._rotor_q * self._counts_per_m)
-            self._encoder = counts * self.encoder_count_m
+            # Python's round() is half-to-even like np.rint, and on two floats much cheaper
+            (qx, qy), c, q = self._rotor_q.tolist(), self._counts_per_m, self.encoder_count_m
+            self._encoder = np.array((round(qx * c) * q, round(qy * c) * q))
         return self._encoder
 
     def carriage_position_m(self) -> np.ndarray:

@@ -16,15 +16,16 @@ from __future__ import annotations
 
 import heapq
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 __all__ = ["Measurement", "MeasurementSchedule"]
 
 
-@dataclass(frozen=True)
-class Measurement:
-    """One sensor reading as the controller receives it.
+class Measurement(NamedTuple):
+    """One sensor reading as the controller receives it (immutable; a named tuple because
+    the encoder path makes one every cycle and a frozen dataclass costs 5x more to build).
 
     Attributes
     ----------

@@ -370,7 +370,8 @@ def _linear_rho(s, timing: TimingModel, n: int) -> float:
     p = timing.interval_cycles(n, s.control_period_s)
     pp = c.path_prediction if c.kind == "modified-smith" else "zoh"
     return spectral_radius(LoopSetup(kc_v_per_mm=c.kc, ti_s=c.ti_s, delay_cycles=p, interval_cycles=p,
-                                     path_prediction=pp, kp2=c.corrector_gain))
+                                     path_prediction=pp, kp2=c.corrector_gain,
+                                     interpolation_anchor=c.interpolation_anchor))
 
 
 def camera_check(s, timing: TimingModel, n: int, duration_s: float | None = None) -> dict:

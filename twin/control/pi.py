@@ -42,16 +42,25 @@ class PILaw:
         self.reset()
 
     def reset(self) -> None:
-        self.integral = np.zeros(self.n_axes)
+        self._integral = [0.0] * self.n_axes
+
+    @property
+    def integral(self) -> np.ndarray:
+        """The integrator state per axis (V); assign to set it."""
+        return np.array(self._integral)
+
+    @integral.setter
+    def integral(self, value) -> None:
+        self._integral = np.asarray(value, dtype=float).reshape(self.n_axes).tolist()
 
     def update(self, error_m: np.ndarray, feedforward_v: np.ndarray | float = 0.0) -> np.ndarray:
         """Voltage for this cycle from the error (m) plus any feedforward (V)."""
         # plain Python floats per axis: on two-element arrays numpy's per-call overhead is
         # most of the cost of the whole control law
-        errors = error_m.tolist()
-        ffs = [feedforward_v] * self.n_axes if np.isscalar(feedforward_v) else feedforward_v.tolist()
-        kc, ki_dt, limit = self.kc, self.ki_dt, self.limit
-        integral = self.integral.tolist()
+        errors = np.asarray(error_m, dtype=float).tolist()
+        ffs = ([float(feedforward_v)] * self.n_axes if np.isscalar(feedforward_v)
+               else np.asarray(feedforward_v, dtype=float).tolist())
+        kc, ki_dt, limit, integral = self.kc, self.ki_dt, self.limit, self._integral
         out = []
         for i, (e, ff) in enumerate(zip(errors, ffs)):
             trial = integral[i] + ki_dt * e
@@ -62,5 +71,4 @@ class PILaw:
             else:
                 integral[i] = trial
             out.append(limit if u > limit else (-limit if u < -limit else u))
-        self.integral[:] = integral
         return np.array(out)

@@ -182,6 +182,8 @@ class SmithPredictor(FeedbackEstimator):
     def model_output_at(self, cycle: int) -> np.ndarray:
         """The model output remembered for ``cycle`` (mm per axis), live: a delayed sample
         captured then will be paired with it."""
+        if cycle < 0:
+            raise IndexError(f"cycle {cycle}: the model's history starts at cycle 0")
         return self._ym_hist[cycle]
 
     @property
