@@ -128,6 +128,10 @@ def format_report(rep: IdentificationReport) -> str:
     return "\n".join(lines)
 
 
+#: machine keys that shape the drive's friction: part of what identification sees
+FRICTION_SHAPE_KEYS = ("stiction_ratio", "stribeck_velocity_mm_s", "friction_ripple_pct", "friction_ripple_period_mm")
+
+
 def _cache_dir() -> Path:
     return Path(os.environ.get("TWIN_CACHE", Path.home() / ".cache" / "twin"))
 
@@ -137,6 +141,7 @@ def _cache_key(machine: MachineConfig) -> str:
     here = Path(__file__).resolve().parent
     sources = [here / "table.py", here / "friction_model.py", here / "identify.py", here.parent / "models" / "xy_table.xml"]
     key_src = json.dumps([dataclasses.asdict(DriveParameters()), dataclasses.asdict(FRICTION_PRESETS[machine.friction]),
+                          {k: getattr(machine, k) for k in FRICTION_SHAPE_KEYS},
                           [hashlib.sha1(p.read_bytes()).hexdigest() for p in sources]], sort_keys=True)
     return hashlib.sha1(key_src.encode()).hexdigest()[:12]
 
@@ -145,10 +150,12 @@ def identified_model(s: Scenario, with_friction: bool = True) -> DiscreteTF:
     """The model ``twin identify`` fits to this scenario's drive and lubrication (cached).
 
     Machine *errors* (geometry) are not part of a motor model, so only the drive, the
-    lubrication and the model's source files key the cache.  ``with_friction`` selects
-    the Coulomb-friction model (default) or the dissertation's linear ARX.
+    lubrication, the shape of its friction (Stribeck, ripple) and the model's source files
+    key the cache.  ``with_friction`` selects the Coulomb-friction model (default) or the
+    dissertation's linear ARX.
     """
-    machine = MachineConfig(friction=s.machine.friction)
+    mc = s.machine
+    machine = MachineConfig(friction=mc.friction, **{k: getattr(mc, k) for k in FRICTION_SHAPE_KEYS})
     path = _cache_dir() / f"identified-{_cache_key(machine)}.json"
     try:
         d = json.loads(path.read_text())

@@ -23,6 +23,7 @@ __all__ = [
     "periodic_lead_error_m",
     "local_lead_polycoef",
     "bow_polycoef",
+    "friction_multiplier",
     "y_guideway_axis",
     "predicted_true_position",
 ]
@@ -136,6 +137,30 @@ def local_lead_polycoef(machine, t_s: float, screw_m: float, lead_m: float = Dri
     c[1] += f1 - 2.0 * f2 * s0
     c[2] += f2
     return c
+
+
+def friction_multiplier(machine, velocity_m_s, screw_m):
+    """Screw/nut friction over the lubrication preset's sliding value, here and now.
+
+    (1 + (r - 1) exp(-(v / vs)^2)) (1 + p sin(2 pi s / period)): a Stribeck curve (r the
+    breakaway ratio, vs the Stribeck velocity) times a ripple along the screw (nut preload
+    and alignment varying with position, p the fraction).  Both are what a Coulomb model
+    identified from a fast sweep does not hold.
+
+    >>> from twin.scenario import MachineConfig
+    >>> m = MachineConfig(stiction_ratio=1.5, friction_ripple_pct=20.0)
+    >>> round(float(friction_multiplier(m, 0.0, 0.0)), 6), round(float(friction_multiplier(m, 1.0, 0.5e-3)), 6)
+    (1.5, 1.2)
+    """
+    v = np.asarray(velocity_m_s, dtype=float)
+    stribeck = 1.0 + (machine.stiction_ratio - 1.0) * np.exp(-(v / (machine.stribeck_velocity_mm_s * 1e-3)) ** 2)
+    phase = 2.0 * np.pi * np.asarray(screw_m, dtype=float) / (machine.friction_ripple_period_mm * 1e-3)
+    return stribeck * (1.0 + machine.friction_ripple_pct * 1e-2 * np.sin(phase))
+
+
+def friction_varies(machine) -> bool:
+    """True when the screw/nut friction depends on velocity or position (see above)."""
+    return machine.stiction_ratio != 1.0 or machine.friction_ripple_pct != 0.0
 
 
 def bow_polycoef(machine) -> np.ndarray:

@@ -89,6 +89,10 @@ class MachineConfig:
     thermal_growth_ppm: float = _f(0.0, -1000.0, 1000.0, "screw growth at the start")
     thermal_ramp_ppm_per_s: float = _f(0.0, -100.0, 100.0, "screw growth rate during the run")
     friction: str = _c("light", FRICTION_PRESETS, "lubrication state (App. F)")
+    stiction_ratio: float = _f(1.0, 1.0, 5.0, "screw/nut breakaway friction over sliding friction (Stribeck)")
+    stribeck_velocity_mm_s: float = _f(0.1, 0.001, 100.0, "velocity over which breakaway decays to sliding friction")
+    friction_ripple_pct: float = _f(0.0, 0.0, 90.0, "screw/nut friction variation along the screw, +- percent")
+    friction_ripple_period_mm: float = _f(2.0, 0.1, 1000.0, "its period along the screw (2 mm: once per revolution)")
     friction_schedule: list = field(default_factory=list, metadata={
         "doc": "[[t_s, preset], ...]: lubrication changes during the run"})
     drive_offset_v: float = _f(0.0, -2.0, 2.0, "amplifier offset voltage (both axes)")

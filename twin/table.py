@@ -30,6 +30,8 @@ from .machine_errors import (
     DriveParameters,
     bow_polycoef,
     lead_polycoef,
+    friction_multiplier,
+    friction_varies,
     local_lead_polycoef,
     periodic_lead_error_m,
     y_guideway_axis,
@@ -112,6 +114,9 @@ class XYTable:
         self._tool_xy = d.site_xpos[self._tool, :2]
         self._rotor_q = _strided_view(d.qpos, self._qa["rotor"])
         self._carriage_q = _strided_view(d.qpos, self._qa["carriage"])
+        self._rotor_dofs = [self._dof[f"{a}_rotor"] for a in AXES]
+        self._rotor_v = _strided_view(d.qvel, np.array(self._rotor_dofs))
+        self._friction_varies = friction_varies(self.machine)
         self._apply_drive()
         self._apply_geometry()
         self.set_friction(self.machine.friction)
@@ -172,9 +177,10 @@ class XYTable:
         """Change the lubrication state (App. F) now; the model stays as compiled otherwise."""
         p = FRICTION_PRESETS[preset]
         m, d = self.model, self.drive
+        self._sliding_friction_n = d.torque_to_force(p.coulomb_nm)
         for a in AXES:
             dof = self._dof[f"{a}_rotor"]
-            m.dof_frictionloss[dof] = d.torque_to_force(p.coulomb_nm)
+            m.dof_frictionloss[dof] = self._sliding_friction_n
             m.dof_damping[dof] = d.reflected_damping_n_s_per_m + p.viscous_nm_s_per_rad * d.radians_per_metre ** 2
         self.friction = preset
 
@@ -230,6 +236,11 @@ class XYTable:
             self._set_lead(d.time)
         while self._schedule and self._schedule[0][0] <= d.time:
             self.set_friction(self._schedule.pop(0)[1])
+        if self._friction_varies:
+            # Stribeck and ripple, held for the control period (MuJoCo's frictionloss is a
+            # constant per dof, so the twin sets it from where and how fast each screw is)
+            scale = friction_multiplier(self.machine, self._rotor_v, self._rotor_q)
+            self.model.dof_frictionloss[self._rotor_dofs] = self._sliding_friction_n * scale
         mujoco.mj_step(self.model, d, nstep=self.n_substeps)
         # mj_step leaves positions of bodies/sites at the start of its last substep; bring
         # them to the integrated state so truth and encoder refer to the same instant
