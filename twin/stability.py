@@ -597,11 +597,13 @@ def setups_from_scenario(s=None) -> list[LoopSetup]:
         main = LoopSetup(model=model, kc_v_per_mm=c.kc, ti_s=c.ti_s, delay_cycles=delay,
                          interval_cycles=interval, averaging=s.sensor.averaging, path_prediction=pp,
                          interpolation_anchor=c.interpolation_anchor)
-        main.label = f"{pp}_m, {delay * main.dt * 1e3:g} ms | {interval} cycles ({s.name})"
+        anchor = " (tracking-error)" if pp.startswith("interp") and c.interpolation_anchor != "reference" else ""
+        main.label = f"{pp}_m{anchor}, {delay * main.dt * 1e3:g} ms | {interval} cycles ({s.name})"
     out = [main]
     if main.path_prediction != "interp2" and (main.delay_cycles or main.period > 1):
         out.append(main.with_(path_prediction="interp2",
-                              label=f"interp2_m, {main.delay_cycles * main.dt * 1e3:g} ms | {main.period} cycles"))
+                              label=f"interp2_m{' (tracking-error)' if main.interpolation_anchor != 'reference' else ''}, "
+                                    f"{main.delay_cycles * main.dt * 1e3:g} ms | {main.period} cycles"))
     if main.delay_cycles or main.period > 1:
         out.append(main.with_(delay_cycles=0, interval_cycles=1, averaging=1, path_prediction="zoh",
                               label="continuous feedback (no delay, every cycle)"))
