@@ -21,6 +21,8 @@ from twin.cli import main
       "--set", "controller.model_friction_scale=0.9"], "needs a model with friction"),
     (["compare", "default", "--controllers", "encoder-pi@continuous"], "already continuous"),
     (["run", "default", "--set", "machine.periodic_lead_error_um=nan"], "finite"),
+    (["run", "default", "--set", "plant.kind=\"transfer-function\"", "--set", "controller.kind=\"smith\"",
+      "--set", "controller.friction_adaptation=0.3"], "needs a model with friction"),
     (["run", "default", "--set", "sensor.averaging=4"], "do not fit in an interval"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, words, capsys, tmp_path):

@@ -101,3 +101,33 @@ def test_continuous_setup_measures_every_cycle_whatever_the_averaging():
                                   "run.duration_s=1.5"])
     (_, run, metrics), = compare(s, ["smith@continuous"])
     assert metrics["vision"]["frames"] >= 0.9 * s.n_cycles
+
+
+def test_online_friction_identification_recovers_the_plants_friction():
+    """The model's friction 10 % low: plain Smith falls far behind continuous vision; with
+    online identification the model's Coulomb term converges on the drive's (the value a
+    full identification finds) and plain Smith is back at the continuous level."""
+    from twin.assembly import assemble
+    from twin.identify import identified_model
+    drifted = SINE + ["controller.kind=\"smith\"", "controller.model_friction_scale=0.9", "run.duration_s=10.0"]
+    s = load_scenario("default", drifted + ["controller.friction_adaptation=0.3"])
+    parts = assemble(s)
+    adapted = compute_metrics(simulate(s, parts=parts))["rms_planar_error_um"]
+    truth = identified_model(load_scenario("default")).coulomb_v
+    assert parts.controller.estimator.models[0].coulomb_v == pytest.approx(truth, rel=0.02)
+    assert parts.controller.estimator.models[1].coulomb_v == pytest.approx(0.9 * truth)   # Y never moved
+    continuous = _rms(drifted + CONTINUOUS)
+    assert adapted <= 1.5 * continuous
+    assert _rms(drifted) > 5 * adapted
+
+
+def test_friction_adaptation_restarts_from_the_identified_friction():
+    from twin.friction_model import CoulombTF
+    from twin.control.smith import SmithPredictor
+    model = CoulombTF(2.2e-4 * np.array([1.0, 2.0, 1.0]), np.convolve([1, -1], [1, -0.885]), coulomb_v=1.3)
+    sp = SmithPredictor(model, reference_m=np.zeros((10, 2)), friction_adaptation=0.5)
+    sp.models[0].coulomb_v = 2.0
+    sp.reset(np.zeros(2))
+    assert sp.models[0].coulomb_v == 1.3
+    with pytest.raises(ValueError, match="friction"):
+        SmithPredictor(model.linear(), reference_m=np.zeros((10, 2)), friction_adaptation=0.5)

@@ -52,14 +52,25 @@ class CoulombTF(DiscreteTF):
     """
 
     def __init__(self, num, den, delay: int = 2, dt: float = 0.002, coulomb_v: float = 0.0):
-        self.coulomb_v = float(coulomb_v)
         den = np.asarray(den, dtype=float) / float(den[0])
         rest, remainder = np.polydiv(den, [1.0, -1.0])
         if np.max(np.abs(remainder)) > 1e-4 * np.max(np.abs(den)):
             raise ValueError("CoulombTF needs a denominator with an integrator")
         self.den_velocity = rest / rest[0]
-        self._friction = self.coulomb_v * float(np.sum(num) / 1.0)
         super().__init__(num, den, delay, dt)
+        self.coulomb_v = coulomb_v
+
+    @property
+    def coulomb_v(self) -> float:
+        """The friction as an equivalent motor voltage (V); may be changed while running
+        (online identification)."""
+        return self._coulomb_v
+
+    @coulomb_v.setter
+    def coulomb_v(self, volts: float) -> None:
+        self._coulomb_v = float(volts)
+        # the threshold on the velocity increment: friction voltage through the numerator
+        self._friction = self._coulomb_v * float(np.sum(self.num))
 
     def reset(self, y0: float = 0.0) -> None:
         super().reset(y0)

@@ -137,6 +137,8 @@ class ControllerConfig:
     interpolation_anchor: str = _c("reference", ("reference", "tracking-error"),
                                    "interp1-3 future point: the reference itself (Eqs. 6.4-6.6), or the reference "
                                    "shifted by each stream's last measured tracking error")
+    friction_adaptation: float = _f(0.0, 0.0, 1.0, "online identification of the model's friction: gain "
+                                    "per vision sample (0 = off; needs a model with friction)")
     model_friction_scale: float = _f(1.0, 0.0, 10.0,
                                      "scale on the identified model's Coulomb friction: a model that has drifted "
                                      "from the plant since identification (1 = as identified)")
@@ -366,13 +368,14 @@ def _check_schedule(key, value):
 
 def _check_consistency(s: Scenario):
     c = s.controller
-    if c.model_friction_scale != 1.0:
-        linear = c.model in ("eq5.1", "eq5.3", "identified-linear") or (
-            c.model == "auto" and s.plant.kind == "transfer-function")
-        if linear:
-            raise ScenarioError(f"controller.model_friction_scale = {c.model_friction_scale:g} needs a model with "
-                                f"friction, but controller.model = '{c.model}' is linear here: use controller.model "
-                                "= \"identified\" on the MuJoCo plant, or leave the scale at 1")
+    linear = c.model in ("eq5.1", "eq5.3", "identified-linear") or (
+        c.model == "auto" and s.plant.kind == "transfer-function")
+    for key, value, neutral in (("model_friction_scale", c.model_friction_scale, 1.0),
+                                ("friction_adaptation", c.friction_adaptation, 0.0)):
+        if value != neutral and linear:
+            raise ScenarioError(f"controller.{key} = {value:g} needs a model with friction, but controller.model = "
+                                f"'{c.model}' is linear here: use controller.model = \"identified\" on the MuJoCo "
+                                f"plant, or leave it at {neutral:g}")
     if s.sensor.averaging > max(1, s.sensor.interval_cycles):
         raise ScenarioError(f"sensor.averaging = {s.sensor.averaging} frames do not fit in an interval of "
                             f"{s.sensor.interval_cycles} cycles: average at most interval_cycles frames")

@@ -57,6 +57,18 @@ at t+P; ``interpolation_anchor`` says how:
 **Model input corrector** (``corrector_gain`` = Kp2 in V/mm, Fig. 6-13/6-17): the model
 is driven by um = u + Kp2 * em^, pulling the model output towards the plant.
 
+**Online friction identification** (``friction_adaptation`` = gain g, 0 for none; the
+dissertation's future work, p.121): with a friction model (:class:`~twin.friction_model.
+CoulombTF`), each new sample re-estimates the model's Coulomb term from how the residual
+moved since the previous one.  While the reference moves one way over the interval a
+friction error dF (V) makes the model run ahead of the plant at Kv dF, so::
+
+    dF = -s (em(c) - em(c_prev)) / (Kv (c - c_prev) T)     Fc <- max(0, Fc + g dF)
+
+with s the direction of motion and Kv the model's velocity gain; intervals holding a
+reversal are skipped (the friction changed sign inside them).  It converges on the
+friction the plant really has, which a proportional corrector cannot reach.
+
 On the 2-D table each axis has its own model copy; the vision error vector in the
 display frame is decomposed into axis errors through the nominal (orthogonal, unit-lead)
 kinematics, i.e. its x and y components, as the dissertation does.
@@ -110,13 +122,16 @@ class SmithPredictor(FeedbackEstimator):
     interpolation_anchor : str
         ``reference`` or ``tracking-error``: the interpolation's future points (see the
         module doc).
+    friction_adaptation : float
+        Gain of the online friction identification (0 to 1; 0 for none).  Needs a model
+        with friction and the reference.
     """
 
     ANCHORS = ("reference", "tracking-error")
 
     def __init__(self, model: DiscreteTF, path_prediction: str = "zoh", corrector_gain_v_per_mm: float = 0.0,
                  reference_m: np.ndarray | None = None, delay_cycles: int = 0, interval_cycles: int = 1,
-                 n_axes: int = 2, interpolation_anchor: str = "reference"):
+                 n_axes: int = 2, interpolation_anchor: str = "reference", friction_adaptation: float = 0.0):
         samples_needed(path_prediction)           # validates the name
         if interpolation_anchor not in self.ANCHORS:
             raise ValueError(f"unknown interpolation anchor {interpolation_anchor!r}: "
@@ -128,6 +143,9 @@ class SmithPredictor(FeedbackEstimator):
         if self.interpolating and reference_m is None:
             raise ValueError("interpolation needs the a priori reference")
         self.kp2 = float(corrector_gain_v_per_mm)
+        self.adaptation = float(friction_adaptation)
+        if self.adaptation > 0 and (not hasattr(model, "coulomb_v") or reference_m is None):
+            raise ValueError("friction adaptation needs a model with friction (CoulombTF) and the reference")
         self.reference_mm = None if reference_m is None else np.asarray(reference_m, dtype=float) * 1e3
         self.delay = int(delay_cycles)
         self.interval = max(1, int(interval_cycles))
@@ -143,7 +161,7 @@ class SmithPredictor(FeedbackEstimator):
         c = s.controller
         pp = "zoh" if c.kind == "smith" else c.path_prediction
         return cls(model, pp, c.corrector_gain, reference, s.delay_cycles, s.interval,
-                   interpolation_anchor=c.interpolation_anchor)
+                   interpolation_anchor=c.interpolation_anchor, friction_adaptation=c.friction_adaptation)
 
     # -- FeedbackEstimator -------------------------------------------------------------
 
@@ -152,6 +170,9 @@ class SmithPredictor(FeedbackEstimator):
         pos_mm = np.asarray(position_m, dtype=float) * 1e3
         for m, p in zip(self.models, pos_mm):
             m.reset(float(p))
+            if self.adaptation > 0:
+                m.coulomb_v = self.model.coulomb_v      # every run starts from the identified friction
+        self._previous_sample = None                    # (capture cycle, residual) for the adaptation
         self._ym_hist = np.full((1024, self.n_axes), np.nan)
         keep = max(self.n_samples, 1)
         self._t = deque(maxlen=keep)          # node times (cycles)
@@ -214,6 +235,26 @@ class SmithPredictor(FeedbackEstimator):
         self._plant.append(y_c[: self.n_axes])
         self._model.append(ym_c)
         self._latest_release = int(meas.release_cycle)
+        if self.adaptation > 0:
+            self._adapt_friction(c, y_c[: self.n_axes] - ym_c)
+
+    def _adapt_friction(self, c: int, em: np.ndarray) -> None:
+        """Online Coulomb estimate from the residual's drift (module doc)."""
+        previous, self._previous_sample = self._previous_sample, (c, em)
+        if previous is None:
+            return
+        c0, em0 = previous
+        last = len(self.reference_mm) - 1
+        if c > last:
+            return
+        for i, m in enumerate(self.models):
+            step = np.diff(self.reference_mm[c0: c + 1, i])
+            if step.size == 0 or not (np.all(step > 0) or np.all(step < 0)):
+                continue                 # standing still or reversing: no one friction sign
+            direction = 1.0 if step[0] > 0 else -1.0
+            drift_mm_s = (em[i] - em0[i]) / ((c - c0) * m.dt)
+            error_v = -direction * drift_mm_s / m.velocity_gain()
+            m.coulomb_v = max(0.0, m.coulomb_v + self.adaptation * error_v)
 
     def _predict_residual(self, k: int) -> np.ndarray:
         n = len(self._t)
