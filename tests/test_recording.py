@@ -96,6 +96,28 @@ def test_encoder_run_entities_counts_and_blueprint(encoder_run, tmp_path):
     assert not any(e.startswith(("/vision", "/compare", "/lcd")) for e in temporal | static)
     assert {"world", "xy", "position/x", "position/y", "error", "voltage", "info"} <= set(origins)
     assert CAMERA_ENTITY not in origins
+    assert static.get("/xy", 0) >= 1          # its ViewCoordinates: the XY view is drawn +y up
+
+
+def test_xy_paths_are_seen_from_above_with_y_up(encoder_run, tmp_path):
+    """The XY view is a 3D view from straight above the paths' centre with +y up (a 2D
+    view would draw +y downwards and mirror every squareness error)."""
+    out = write_recording(encoder_run, tmp_path / "run.rrd")
+    reader = RrdReader(str(out))
+    (bp,) = reader.blueprints()
+    eyes = []
+    for chunk in reader.stream(store=bp).to_chunks():
+        batch = chunk.to_record_batch()
+        if "EyeControls3D:eye_up" in batch.schema.names:
+            eyes.append({k: batch.column(f"EyeControls3D:{k}").to_pylist()[0][0]
+                         for k in ("eye_up", "position", "look_target")})
+    top = [e for e in eyes if e["eye_up"] == [0.0, 1.0, 0.0]]
+    assert len(top) == 1
+    (px, py, pz), (tx, ty, tz) = top[0]["position"], top[0]["look_target"]
+    ref_mm = encoder_run.reference_m * 1e3
+    centre = (ref_mm.min(axis=0) + ref_mm.max(axis=0)) / 2
+    assert (px, py) == pytest.approx((tx, ty)) and (tx, ty) == pytest.approx(tuple(centre), abs=1e-3)
+    assert pz > tz == 0.0
 
 
 def test_vision_camera_lcd_and_compare(vision_run, encoder_run, tmp_path):

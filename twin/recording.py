@@ -21,9 +21,10 @@ Entity paths (units in the names; time on the timeline ``sim_time``, seconds)::
     error/encoder_believed_um                 |reference - encoder belief|
     error/{x,y}_um                            reference - true, signed
     voltage/{x,y}_v                           motor voltages
-    xy/reference, xy/true, xy/encoder          XY paths, LineStrips2D (mm)
+    xy                                        ViewCoordinates RIGHT_HAND_Z_UP: the XY plane, +y up
+    xy/reference, xy/true, xy/encoder          XY paths, LineStrips3D at z = 0 (mm)
     xy/true_magnified                         reference + error_gain * (true - reference)
-    xy/measured                               valid vision measurements, Points2D (mm)
+    xy/measured                               valid vision measurements, Points3D (mm)
     xy/tool, xy/target                        moving markers (mm)
     vision/measured/{x,y}_mm                  measurement at its capture time    (sensor != encoder)
     vision/released/{x,y}_mm                  the same value at its release time (if within the run)
@@ -180,6 +181,12 @@ def _strip2d(xy_m: np.ndarray, max_points: int = 20000) -> np.ndarray:
     return xy
 
 
+def _on_plane(xy_mm: np.ndarray) -> np.ndarray:
+    """XY points (mm) at z = 0 of the ``xy`` view's 3D space."""
+    xy_mm = np.asarray(xy_mm, dtype=float).reshape(-1, 2)
+    return np.column_stack([xy_mm, np.zeros(len(xy_mm))])
+
+
 def _as_rgb(image: np.ndarray) -> np.ndarray:
     img = np.asarray(image)
     if img.dtype != np.uint8:
@@ -189,11 +196,20 @@ def _as_rgb(image: np.ndarray) -> np.ndarray:
 
 # -- blueprint --------------------------------------------------------------------------
 def build_blueprint(*, has_vision: bool = False, has_camera: bool = False, has_lcd: bool = False,
-                    compare_labels: Sequence[str] = ()) -> rrb.Blueprint:
-    """The saved layout: 3D table + XY paths | time series | camera, LCD, info."""
+                    compare_labels: Sequence[str] = (), xy_centre_mm=(0.0, 0.0), xy_span_mm: float = 20.0
+                    ) -> rrb.Blueprint:
+    """The saved layout: 3D table + XY paths | time series | camera, LCD, info.
+
+    The XY paths sit in a 3D view seen from straight above (``xy_centre_mm``, high enough
+    to take in ``xy_span_mm``): a rerun 2D view draws +y downwards, as images do, which
+    would mirror every squareness error.
+    """
     eye = rrb.EyeControls3D(position=(0.28, -0.32, 0.16), look_target=(0.0, 0.0, -0.01), eye_up=(0.0, 0.0, 1.0))
+    cx, cy = (float(v) for v in xy_centre_mm)
+    top = rrb.EyeControls3D(position=(cx, cy, 3.0 * max(float(xy_span_mm), 1.0)), look_target=(cx, cy, 0.0),
+                            eye_up=(0.0, 1.0, 0.0))
     left = [rrb.Spatial3DView(origin="world", name="table (3D, m)", eye_controls=eye),
-            rrb.Spatial2DView(origin="xy", name="XY paths (mm)")]
+            rrb.Spatial3DView(origin="xy", name="XY paths (mm, +y up)", eye_controls=top, line_grid=False)]
     series = [rrb.TimeSeriesView(origin="position/x", name="X position (mm)"),
               rrb.TimeSeriesView(origin="position/y", name="Y position (mm)"),
               rrb.TimeSeriesView(origin="error", name="error (um)")]
@@ -268,9 +284,12 @@ def write_recording(result: RunResult, path, camera_frames: Iterable | None = No
     meas = np.asarray(result.measurements, dtype=float).reshape(-1, 7)
     has_vision = result.scenario.sensor.kind != "encoder" and len(meas) > 0
     compare_labels = [result.scenario.controller_label, *extra] if extra else []
+    ref_mm = np.asarray(result.reference_m, dtype=float).reshape(-1, 2) * 1e3
+    lo, hi = (ref_mm.min(axis=0), ref_mm.max(axis=0)) if len(ref_mm) else (np.zeros(2), np.zeros(2))
     blueprint = build_blueprint(has_vision=has_vision, has_camera=bool(frames),
                                 has_lcd=lcd is not None and (not isinstance(lcd, list) or bool(lcd)),
-                                compare_labels=compare_labels)
+                                compare_labels=compare_labels, xy_centre_mm=(lo + hi) / 2,
+                                xy_span_mm=float(np.max(hi - lo)))
 
     rec = rr.RecordingStream(application_id, send_properties=True)
     # only simulated time: wall-clock log_time / log_tick would say when the file was written
@@ -398,18 +417,19 @@ def _log_paths(rec, r: RunResult, rate_hz: float, gain: float) -> None:
         pts = _strip2d(arr) * 1e-3
         rec.log(f"world/paths/{key}", rr.LineStrips3D([np.column_stack([pts, np.full(len(pts), z)])],
                                                       colors=[_COLORS[key]], radii=[0.0003]), static=True)
+    rec.log("xy", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     for key, arr in (("reference", r.reference_m), ("true", r.true_m), ("encoder", r.encoder_m)):
-        rec.log(f"xy/{key}", rr.LineStrips2D([_strip2d(arr)], colors=[_COLORS[key]], radii=_UI_LINE,
+        rec.log(f"xy/{key}", rr.LineStrips3D([_on_plane(_strip2d(arr))], colors=[_COLORS[key]], radii=_UI_LINE,
                                              labels=[key]), static=True)
     mag = r.reference_m + gain * (r.true_m - r.reference_m)
-    rec.log("xy/true_magnified", rr.LineStrips2D([_strip2d(mag)], colors=[(90, 200, 255)], radii=_UI_LINE,
-                                                 labels=[f"true, error x{gain:g}"]), static=True)
+    rec.log("xy/true_magnified", rr.LineStrips3D([_on_plane(_strip2d(mag))], colors=[(90, 200, 255)],
+                                                 radii=_UI_LINE, labels=[f"true, error x{gain:g}"]), static=True)
     idx = _decimate(r.n, r.scenario.control_period_s, rate_hz)
     t = rr.TimeColumn(TIMELINE, duration=r.t_s[idx])
     for key, arr in (("tool", r.true_m), ("target", r.reference_m)):
         color = _COLORS["true" if key == "tool" else "reference"]
-        rec.log(f"xy/{key}", rr.Points2D.from_fields(colors=[color], radii=_UI_MARKER), static=True)
-        rec.send_columns(f"xy/{key}", indexes=[t], columns=rr.Points2D.columns(positions=arr[idx] * 1e3))
+        rec.log(f"xy/{key}", rr.Points3D.from_fields(colors=[color], radii=_UI_MARKER), static=True)
+        rec.send_columns(f"xy/{key}", indexes=[t], columns=rr.Points3D.columns(positions=_on_plane(arr[idx] * 1e3)))
 
 
 def _log_vision(rec, r: RunResult, meas: np.ndarray) -> None:
@@ -438,8 +458,8 @@ def _log_vision(rec, r: RunResult, meas: np.ndarray) -> None:
         _send_scalar(rec, "vision/lost", t_cap[~valid], np.ones(int((~valid).sum())), "target lost @ capture",
                      (0, 0, 0), points=True)
     if valid.any():
-        rec.log("xy/measured", rr.Points2D(meas[valid, 2:4] * 1e3, colors=[_COLORS["measured"]], radii=_UI_POINT),
-                static=True)
+        rec.log("xy/measured", rr.Points3D(_on_plane(meas[valid, 2:4] * 1e3), colors=[_COLORS["measured"]],
+                                           radii=_UI_POINT), static=True)
 
 
 def _log_camera_frames(rec, r: RunResult, frames: list) -> None:
@@ -496,5 +516,5 @@ def _log_compare(rec, r: RunResult, extra: dict[str, RunResult], rate_hz: float 
         _send_scalar(rec, f"compare/planar_error_um/{slug}", t, err, label, color)
         for i, a in enumerate("xy"):
             _send_scalar(rec, f"compare/{a}_mm/{slug}", t, run.true_m[idx, i] * 1e3, f"{label} {a}", color)
-        rec.log(f"xy/compare/{slug}", rr.LineStrips2D([_strip2d(run.true_m)], colors=[color], radii=_UI_LINE,
-                                                      labels=[label]), static=True)
+        rec.log(f"xy/compare/{slug}", rr.LineStrips3D([_on_plane(_strip2d(run.true_m))], colors=[color],
+                                                      radii=_UI_LINE, labels=[label]), static=True)
