@@ -6,7 +6,6 @@ EXTRA_COMMANDS maps a command name to (help, add_arguments(parser, scenario_args
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 __all__ = ["EXTRA_COMMANDS"]

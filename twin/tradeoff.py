@@ -58,7 +58,6 @@ import hashlib
 import json
 import math
 import os
-import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path

@@ -96,7 +96,7 @@ import numpy as np
 
 from ..lti import DiscreteTF
 from .feedback import FeedbackEstimator
-from .path_prediction import (EXTRAPOLATION_ORDER, INTERPOLATION_ORDER, lagrange_weights,
+from .path_prediction import (INTERPOLATION_ORDER, lagrange_weights,
                               samples_needed)
 
 __all__ = ["SmithPredictor"]
