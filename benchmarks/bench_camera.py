@@ -19,8 +19,8 @@ import time
 import mujoco
 import numpy as np
 
-from twin.assembly import assemble
-from twin.loop import simulate
+from twin.sim.assembly import assemble
+from twin.sim.loop import simulate
 from twin.scenario import load_scenario
 
 __all__ = ["measure_frame", "measure_loop", "main"]

@@ -5,15 +5,8 @@ import io
 import numpy as np
 import pytest
 
-from twin.aliasing import (
-    alias_frequency,
-    aliasing_demo,
-    aliasing_message,
-    demo_scenario,
-    dominant_frequency,
-    vision_nyquist_hz,
-    warn_aliasing,
-)
+from twin.analyses.aliasing import alias_frequency, aliasing_demo, demo_scenario, dominant_frequency
+from twin.sim.checks import aliasing_message, vision_nyquist_hz, warn_aliasing
 from twin.cli import main
 from twin.scenario import load_scenario
 

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from twin.bode import (
+from twin.analyses.bode import (
     bandwidth_hz,
     bode,
     dwell_plan,

@@ -9,11 +9,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from twin.camera import BACKEND_HINTS, make_renderer
-from twin.display import LCDDisplay
+from twin.sensing.camera import BACKEND_HINTS, make_renderer
+from twin.sensing.display import LCDDisplay
 from twin.errors import BackendError
 from twin.scenario import SensorConfig
-from twin.table import MODEL_PATH, XYTable
+from twin.machine.table import MODEL_PATH, XYTable
 
 
 def test_lcd_pixel_geometry_round_trips():
@@ -62,8 +62,8 @@ def test_bad_backend_is_one_line_naming_the_fix(monkeypatch):
 
 @pytest.fixture(scope="module")
 def camera_rig():
-    from twin.camera_sensor import CameraSensor, build_camera_parts
-    from twin.timing import MeasurementSchedule
+    from twin.sensing.camera_sensor import CameraSensor, build_camera_parts
+    from twin.sensing.timing import MeasurementSchedule
 
     table = XYTable()
     parts = build_camera_parts(table.model, SensorConfig(kind="camera"), np.random.default_rng(3))
@@ -108,9 +108,9 @@ def test_target_out_of_view_is_lost(camera_rig):
 
 @pytest.mark.rendering
 def test_camera_in_the_loop_measures_within_microns():
-    from twin.assembly import assemble
-    from twin.loop import simulate
-    from twin.metrics import compute_metrics
+    from twin.sim.assembly import assemble
+    from twin.sim.loop import simulate
+    from twin.sim.metrics import compute_metrics
     from twin.scenario import load_scenario
 
     s = load_scenario("default", ['sensor.kind="camera"', "sensor.interval_cycles=50",
@@ -133,7 +133,7 @@ def test_camera_in_the_loop_measures_within_microns():
 
 @pytest.mark.rendering
 def test_same_seed_same_measurements():
-    from twin.loop import simulate
+    from twin.sim.loop import simulate
     from twin.scenario import load_scenario
 
     s = load_scenario("default", ['sensor.kind="camera"', "sensor.interval_cycles=100", "run.duration_s=0.6",
@@ -146,7 +146,7 @@ def test_same_seed_same_measurements():
 def test_backend_in_use_is_the_one_asked_for():
     from mujoco.rendering.classic import gl_context
 
-    from twin.camera import gl_backend
+    from twin.sensing.camera import gl_backend
 
     m = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
     r = make_renderer(m, 48, 64)

@@ -8,11 +8,11 @@ import pytest
 from twin.control.path_prediction import extrapolate, interpolate, lagrange_weights
 from twin.control.smith import SmithPredictor
 from twin.lti import EQ_5_1, EQ_5_3
-from twin.loop import simulate
-from twin.metrics import compute_metrics
+from twin.sim.loop import simulate
+from twin.sim.metrics import compute_metrics
 from twin.plants import TransferFunctionPlant
 from twin.scenario import load_scenario
-from twin.timing import Measurement
+from twin.sensing.timing import Measurement
 
 DUR = 6.0     # s: one full period of the 0.2 Hz sine after the 1 s warm-up
 
@@ -179,7 +179,7 @@ def test_tracking_error_anchor_beats_smith_on_the_tf_plant():
 
 def test_from_scenario_maps_the_keys():
     s = tf_case(*modified("interp2", 1.5), "sensor.delay_ms=100", "sensor.interval_cycles=50")
-    from twin.assembly import assemble
+    from twin.sim.assembly import assemble
     est = assemble(s).controller.estimator
     assert isinstance(est, SmithPredictor)
     assert (est.path_prediction, est.kp2, est.delay, est.interval) == ("interp2", 1.5, 50, 50)

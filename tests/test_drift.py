@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from twin.drift import ResidualLog, run_drift_case
+from twin.analyses.drift import ResidualLog, run_drift_case
 from twin.scenario import load_scenario
 
 
@@ -32,8 +32,8 @@ def test_residual_grows_after_the_change_and_the_corrector_lowers_it(short):
 
 
 def test_logging_does_not_change_the_run(short):
-    from twin.assembly import assemble
-    from twin.loop import simulate
+    from twin.sim.assembly import assemble
+    from twin.sim.loop import simulate
     s = short.replace(run={"duration_s": 2.0})
     plain = simulate(s)
     parts = assemble(s)

@@ -4,12 +4,12 @@ Smith predictor work on a leadscrew table."""
 import numpy as np
 import pytest
 
-from twin.compare import compare
-from twin.friction_model import CoulombTF, fit_coulomb_arx
-from twin.identify import sweep_stimulus
-from twin.loop import simulate
-from twin.machine_errors import FRICTION_PRESETS, DriveParameters
-from twin.metrics import compute_metrics
+from twin.analyses.compare import compare
+from twin.control.friction_model import CoulombTF, fit_coulomb_arx
+from twin.sim.identification import sweep_stimulus
+from twin.sim.loop import simulate
+from twin.machine.drive import FRICTION_PRESETS, DriveParameters
+from twin.sim.metrics import compute_metrics
 from twin.scenario import load_scenario
 
 
@@ -23,7 +23,7 @@ def test_fit_recovers_a_known_friction_model():
 
 
 def test_identified_friction_matches_the_twins_lubrication():
-    from twin.identify import identified_model
+    from twin.sim.identification import identified_model
     m = identified_model(load_scenario("default"))
     d = DriveParameters()
     volts = FRICTION_PRESETS["light"].coulomb_nm * d.resistance_ohm / d.torque_constant_nm_per_a
@@ -107,8 +107,8 @@ def test_online_friction_identification_recovers_the_plants_friction():
     """The model's friction 10 % low: plain Smith falls far behind continuous vision; with
     online identification the model's Coulomb term converges on the drive's (the value a
     full identification finds) and plain Smith is back at the continuous level."""
-    from twin.assembly import assemble
-    from twin.identify import identified_model
+    from twin.sim.assembly import assemble
+    from twin.sim.identification import identified_model
     drifted = SINE + ["controller.kind=\"smith\"", "controller.model_friction_scale=0.9", "run.duration_s=10.0"]
     s = load_scenario("default", drifted + ["controller.friction_adaptation=0.3"])
     parts = assemble(s)
@@ -122,7 +122,7 @@ def test_online_friction_identification_recovers_the_plants_friction():
 
 
 def test_friction_adaptation_restarts_from_the_identified_friction():
-    from twin.friction_model import CoulombTF
+    from twin.control.friction_model import CoulombTF
     from twin.control.smith import SmithPredictor
     model = CoulombTF(2.2e-4 * np.array([1.0, 2.0, 1.0]), np.convolve([1, -1], [1, -0.885]), coulomb_v=1.3)
     sp = SmithPredictor(model, reference_m=np.zeros((10, 2)), friction_adaptation=0.5)

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from twin.machine_errors import FRICTION_PRESETS, DriveParameters
+from twin.machine.drive import FRICTION_PRESETS, DriveParameters
 from twin.scenario import MachineConfig
-from twin.table import XYTable
+from twin.machine.table import XYTable
 
 DT = 0.002
 SLIDING_V = FRICTION_PRESETS["light"].coulomb_nm * DriveParameters().resistance_ohm / DriveParameters().torque_constant_nm_per_a
@@ -45,7 +45,7 @@ def test_friction_ripple_modulates_the_velocity_with_its_period():
 
 def test_identification_sees_the_friction_shape():
     """A rough screw is a different drive: it gets its own identified model."""
-    from twin.identify import _cache_key
+    from twin.sim.identification import _cache_key
     assert _cache_key(MachineConfig()) != _cache_key(MachineConfig(friction_ripple_pct=20.0))
     assert _cache_key(MachineConfig()) != _cache_key(MachineConfig(stiction_ratio=1.5))
     assert _cache_key(MachineConfig()) == _cache_key(MachineConfig(squareness_urad=300.0))   # geometry is not
@@ -55,7 +55,7 @@ def test_friction_the_model_cannot_hold_costs_the_smith_predictor():
     """On the rough screw (stiction + ripple) the identified Coulomb model misses what the
     friction does at 1 mm/s: plain Smith on 10 Hz vision 100 ms late falls well behind the
     same controller on continuous vision (the clean screw: equal, see test_friction_model)."""
-    from twin.compare import compare
+    from twin.analyses.compare import compare
     from twin.scenario import load_scenario
     s = load_scenario("rough-screw", ['sensor.kind="emulated"', "run.duration_s=6.0"])
     rows = {n: m["rms_planar_error_um"] for n, _, m in compare(s, ["smith", "smith@continuous"])}

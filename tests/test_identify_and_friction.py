@@ -2,8 +2,8 @@
 
 import pytest
 
-from twin.identify import identify
-from twin.lubrication import lubrication_table
+from twin.sim.identification import identify
+from twin.analyses.lubrication import lubrication_table
 
 
 @pytest.mark.slow

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from twin.loop import simulate
-from twin.machine_errors import predicted_true_position
-from twin.metrics import compute_metrics
+from twin.sim.loop import simulate
+from twin.machine.as_built import predicted_true_position
+from twin.sim.metrics import compute_metrics
 from twin.scenario import load_scenario
 
 CIRCLE = ["trajectory.kind=\"circle\"", "trajectory.radius_mm=10.0", "trajectory.frequency_hz=0.25",

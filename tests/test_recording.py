@@ -18,9 +18,9 @@ import pytest
 rr = pytest.importorskip("rerun")
 from rerun.chunk import RrdReader  # noqa: E402
 
-from twin import recording  # noqa: E402
-from twin.loop import simulate  # noqa: E402
-from twin.recording import CAMERA_ENTITY, entity_slug, write_recording  # noqa: E402
+from twin.sim import recording  # noqa: E402
+from twin.sim.loop import simulate  # noqa: E402
+from twin.sim.recording import CAMERA_ENTITY, entity_slug, write_recording  # noqa: E402
 from twin.scenario import load_scenario  # noqa: E402
 
 SHORT = ["run.duration_s=2", "run.warmup_s=0.5"]
@@ -198,7 +198,7 @@ def test_failed_write_leaves_no_file(encoder_run, tmp_path, monkeypatch):
     def boom(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(recording, "_log_series", boom)
+    monkeypatch.setattr(recording.writer, "_log_series", boom)
     with pytest.raises(KeyboardInterrupt):
         write_recording(encoder_run, target)
     assert target.read_bytes() == b"old"          # the previous file is untouched

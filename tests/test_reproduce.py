@@ -7,7 +7,7 @@ import csv
 import pytest
 
 from twin.errors import UsageError
-from twin.reproduce import (CORRECTOR_GAIN_V_PER_MM, SIM_TABLES, check_trends, cli_main, format_table,
+from twin.analyses.reproduce import (CORRECTOR_GAIN_V_PER_MM, SIM_TABLES, check_trends, cli_main, format_table,
                             method_overrides, published_rows, reproduce, run_case)
 
 

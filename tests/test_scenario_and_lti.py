@@ -4,7 +4,7 @@ import pytest
 from twin.errors import ScenarioError
 from twin.lti import EQ_5_1, EQ_5_3, DiscreteTF, fit_arx
 from twin.scenario import load_scenario, parse_override
-from twin.timing import MeasurementSchedule
+from twin.sensing.timing import MeasurementSchedule
 from twin.trajectories import make_trajectory
 
 

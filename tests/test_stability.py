@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from twin.lti import EQ_5_1, EQ_5_3
-from twin.stability import (DEFAULT_SETUP, LoopSetup, analytic_continuous_radius, appendix_b, confirm,
+from twin.analyses.stability import (DEFAULT_SETUP, LoopSetup, analytic_continuous_radius, appendix_b, confirm,
                             kp2_bound, mismatched_model, monodromy, robustness_map, spectral_radius)
 
 
@@ -88,7 +88,7 @@ def test_tracking_error_interp1_has_the_zoh_loop():
 
 def test_scenario_keys_reach_the_analysis():
     from twin.scenario import load_scenario
-    from twin.stability import setups_from_scenario
+    from twin.analyses.stability import setups_from_scenario
     s = load_scenario("default", ['controller.kind="modified-smith"', 'controller.path_prediction="interp2"',
                                   'controller.interpolation_anchor="tracking-error"', "sensor.delay_ms=100",
                                   "sensor.interval_cycles=50"])

@@ -6,7 +6,7 @@ import pytest
 
 from twin.cli import main
 from twin.errors import ScenarioError
-from twin.sweep import METRIC_COLUMNS, build_cases, parse_grid, run_sweep, split_values
+from twin.analyses.sweep import METRIC_COLUMNS, build_cases, parse_grid, run_sweep, split_values
 
 TF = ["--set", "plant.kind=transfer-function", "--set", "sensor.kind=emulated", "--set", "sensor.noise_um=0.5",
       "--set", "sensor.interval_cycles=50", "--set", "run.duration_s=2.5", "--set", "run.warmup_s=0.5"]

@@ -3,7 +3,8 @@
 import pytest
 
 from twin.scenario import load_scenario
-from twin.tradeoff import CameraAccuracy, TimingModel, _fit_accuracy, model_accuracy, run_tradeoff
+from twin.analyses.tradeoff import CameraAccuracy, TimingModel, model_accuracy, run_tradeoff
+from twin.analyses.tradeoff.vision_error import _fit_accuracy
 
 
 def test_timing_model_puts_two_frames_at_the_dissertations_operating_point():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.special import erfc
 
-from twin.vision import METHODS, TargetDetector
+from twin.sensing.vision import METHODS, TargetDetector
 
 
 def soft_disc(u, v, radius=40.0, shape=(240, 320), level=200.0, edge=4.0, noise=0.0, seed=0):

@@ -1,4 +1,9 @@
-"""The ``twin`` command line.
+"""The ``twin`` command line: argument parsing and dispatch, nothing else.
+
+Every command but ``list`` and ``run`` lives in its own module under
+:mod:`twin.analyses`, which provides ``add_arguments(parser, scenario_args)`` and
+``run_command(args) -> exit status``; :data:`COMMANDS` names them and the module is
+imported only when its command runs, so ``twin --help`` stays fast.
 
 Exit status: 0 success; 2 bad input (one line on stderr naming the key or file and what
 is allowed, no traceback, nothing written); 1 anything else.
@@ -7,7 +12,7 @@ is allowed, no traceback, nothing written); 1 anything else.
 from __future__ import annotations
 
 import argparse
-import json
+import importlib
 import sys
 from pathlib import Path
 
@@ -15,7 +20,21 @@ from .errors import UsageError
 from .paths import check_writable
 from .progress import cycle_progress
 
-__all__ = ["main"]
+__all__ = ["main", "build_parser", "COMMANDS"]
+
+#: command -> (module under twin.analyses, one-line help)
+COMMANDS = {
+    "identify": ("identify", "ARX fit of the twin's drive against Eq. 5.1"),
+    "reproduce": ("reproduce", "the dissertation's simulation tables, ours beside theirs"),
+    "compare": ("compare", "one scenario under several controller set-ups"),
+    "lubrication": ("lubrication", "App. F: open-loop swing and drift per lubrication state"),
+    "bode": ("bode", "closed-loop frequency response by sine dwell, baseline vs direct sensing"),
+    "sweep": ("sweep", "a scenario over a grid of key values, in parallel, one CSV"),
+    "aliasing": ("aliasing", "a reference above the vision Nyquist frequency: the alias and the beat"),
+    "stability": ("stability", "largest model input corrector gain Kp2 from the periodic loop's poles; mismatch map"),
+    "tradeoff": ("tradeoff", "Fig. 7-1: frames averaged vs vision error, prediction error and tracking error"),
+    "drift": ("drift", "a plant whose lubrication changes mid-run: residual with and without the corrector"),
+}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -34,76 +53,28 @@ def cmd_list(args) -> int:
     return 0
 
 
-def _run_one(s, out: Path | None, rerun: Path | None, quiet: bool = False):
-    from .aliasing import warn_aliasing  # noqa: PLC0415
-    from .loop import simulate  # noqa: PLC0415
-    from .metrics import compute_metrics, write_outputs  # noqa: PLC0415
-    warn_aliasing(s)
-    result = simulate(s, progress=None if quiet else cycle_progress(s.name, s.n_cycles))
-    metrics = compute_metrics(result)
-    if out is not None:
-        write_outputs(result, out, metrics)
-    if rerun is not None:
-        from .recording import write_recording  # noqa: PLC0415
-        write_recording(result, rerun, **_recording_extras(result))
-    return result, metrics
-
-
-def _recording_extras(result) -> dict:
-    sensor = getattr(result, "sensor", None)
-    frames = getattr(sensor, "frames_for_recording", None)
-    return {"camera_frames": frames} if frames else {}
-
-
-def _summary(m: dict) -> str:
-    lines = [
-        f"scenario {m['scenario']}: plant {m['plant']}, sensor {m['sensor']}, controller {m['controller']}",
-        f"  true RMS planar error      {m['rms_planar_error_um']:10.2f} um   (max {m['max_planar_error_um']:.2f} um)",
-        f"  encoder-believed RMS error {m['encoder_believed_rms_error_um']:10.2f} um",
-        f"  true - encoder RMS         {m['rms_true_minus_encoder_um']:10.2f} um   (what the encoder cannot see)",
-    ]
-    if m.get("vision"):
-        v = m["vision"]
-        lines.append(f"  vision: {v['measurements']} measurements, {v['lost_frames']} lost frames, "
-                     f"measurement error RMS {v['rms_measurement_error_um']:.2f} um, max {v['max_measurement_error_um']:.2f} um")
-    if "coupling_violation_rms_um" in m:
-        worst = max(m["coupling_violation_rms_um"].values())
-        lines.append(f"  worst coupling violation   {worst:10.4f} um RMS")
-    lines.append(f"  {m['duration_s']:.1f} s simulated in {m['wall_time_s']:.2f} s ({m['real_time_factor']:.1f}x real time)")
-    if m.get("interrupted"):
-        lines.append("  INTERRUPTED: results hold the cycles done so far")
-    return "\n".join(lines)
-
-
 def cmd_run(args) -> int:
     from .scenario import load_scenario  # noqa: PLC0415
+    from .sim.metrics import format_summary  # noqa: PLC0415
+    from .sim.run import run  # noqa: PLC0415
     s = load_scenario(args.scenario, args.set)
     out = Path(args.out) if args.out else Path("results") / s.name
     rerun = Path(args.rerun) if args.rerun else None
     check_writable(out, "--out")
     check_writable(rerun, "--rerun", is_dir=False)
-    result, m = _run_one(s, out, rerun)
-    print(_summary(m))
+    result = run(s, out=out, rerun=rerun, progress=cycle_progress(s.name, s.n_cycles))
+    print(format_summary(result.metrics))
     print(f"  wrote {out / 'metrics.json'}" + (f" and {rerun}" if rerun else ""))
     return 130 if result.interrupted else 0
 
 
-def cmd_identify(args) -> int:
-    from .identify import format_report, identify  # noqa: PLC0415
-    from .scenario import load_scenario  # noqa: PLC0415
-    s = load_scenario(args.scenario, args.set)
-    rep = identify(s.machine, duration_s=args.duration_s)
-    print(format_report(rep))
-    if args.json:
-        m = rep.model
-        Path(args.json).write_text(json.dumps({"num": m.num.tolist(), "den": m.den.tolist(), "delay": m.delay,
-                                               "dt": m.dt, "velocity_gain_mm_s_v": rep.velocity_gain_mm_s_v,
-                                               "mechanical_pole": rep.mechanical_pole,
-                                               "validation_rms_mm": rep.validation_rms_mm}, indent=2))
-    return 0 if rep.within_tolerance else 1
+def _command(module: str):
+    """The analysis module of a command, imported when the command is parsed or run."""
+    return importlib.import_module(f".analyses.{module}", __package__)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser; with ``argv``, only the chosen command's module is imported."""
     p = _Parser(prog="twin", description="Digital twin of a Direct Position Sensing XY table.")
     sub = p.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
     sub.required = True
@@ -122,23 +93,20 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--rerun", metavar="FILE.rrd", help="also write a rerun recording")
     q.set_defaults(fn=cmd_run)
 
-    q = sub.add_parser("identify", help="ARX fit of the twin's drive against Eq. 5.1")
-    scenario_args(q)
-    q.add_argument("--duration-s", type=float, default=120.0, help="sweep length (default 120 s)")
-    q.add_argument("--json", metavar="FILE", help="also write the fitted model as JSON")
-    q.set_defaults(fn=cmd_identify)
-
-    from .commands import EXTRA_COMMANDS  # noqa: PLC0415 - compare, reproduce, ...
-    for name, (help_text, add_args, fn) in EXTRA_COMMANDS.items():
+    chosen = next((a for a in (argv or []) if not a.startswith("-")), None)
+    for name, (module, help_text) in COMMANDS.items():
         q = sub.add_parser(name, help=help_text)
-        add_args(q, scenario_args)
-        q.set_defaults(fn=fn)
+        if argv is None or name == chosen:
+            mod = _command(module)
+            mod.add_arguments(q, scenario_args)
+            q.set_defaults(fn=mod.run_command)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     try:
-        args = build_parser().parse_args(argv)
+        args = build_parser(argv).parse_args(argv)
         return args.fn(args)
     except UsageError as exc:
         print(f"twin: error: {exc}", file=sys.stderr)

@@ -1,13 +1,18 @@
-"""Output paths given on the command line: checked before any work is done."""
+"""Files and folders: output paths checked before any work, atomic writes, the cache.
+
+Everything twin writes goes through :func:`atomic_write_text` (or the same
+write-then-rename pattern), so an interrupted run never leaves a half-written file.
+"""
 
 from __future__ import annotations
 
+import os
 import tempfile
 from pathlib import Path
 
 from .errors import UsageError
 
-__all__ = ["check_writable"]
+__all__ = ["check_writable", "atomic_write_text", "cache_dir"]
 
 
 def check_writable(path: Path | str | None, flag: str, is_dir: bool = True) -> None:
@@ -26,3 +31,24 @@ def check_writable(path: Path | str | None, flag: str, is_dir: bool = True) -> N
             pass
     except OSError:
         raise UsageError(f"{flag} {path}: cannot write there (choose a writable folder)") from None
+
+
+def atomic_write_text(path: Path | str, text: str) -> None:
+    """Write ``text`` to a temporary name beside ``path``, then rename it into place.
+
+    The temporary name carries the process id, so parallel workers writing the same
+    cache entry never interleave.
+    """
+    path = Path(path)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def cache_dir() -> Path:
+    """Where identified models and calibrations are kept between runs.
+
+    ``$TWIN_CACHE`` when set (tests and CI point it at a scratch folder), else
+    ``~/.cache/twin``.
+    """
+    return Path(os.environ.get("TWIN_CACHE") or Path.home() / ".cache" / "twin")

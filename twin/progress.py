@@ -16,7 +16,7 @@ def progress_bar(total: int, desc: str, unit: str = "case", **kwargs):
 
 
 def cycle_progress(desc: str, total: int):
-    """A ``progress(done, n)`` callback for :func:`twin.loop.simulate`, drawn as a bar."""
+    """A ``progress(done, n)`` callback for :func:`twin.sim.loop.simulate`, drawn as a bar."""
     bar = progress_bar(total, desc, "cycle", unit_scale=True)
 
     def update(done, n):

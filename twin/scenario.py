@@ -43,7 +43,7 @@ __all__ = [
     "parse_override",
 ]
 
-SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
 FRICTION_PRESETS = ("dry", "light", "medium", "heavy")
 PATH_PREDICTIONS = ("zoh", "foh", "soh", "toh", "interp1", "interp2", "interp3")

@@ -1,4 +1,14 @@
-"""Controllers: the PI law and the feedback estimators it closes the loop on."""
+"""Controllers: the PI law and the feedback estimators it closes the loop on.
+
+- :mod:`~twin.control.pi`               the PI law with anti-windup
+- :mod:`~twin.control.feedback`         controller = PI on an estimator's feedback; the held measurement
+- :mod:`~twin.control.smith`            Smith and modified Smith predictors (model input corrector)
+- :mod:`~twin.control.path_prediction`  extrapolation and interpolation of the intermittent samples
+- :mod:`~twin.control.friction_model`   the drive model with Coulomb friction the predictors run
+
+Control knows nothing of cameras or MuJoCo: it sees references, released measurements
+and its own model.  Imports only the shared leaves (:mod:`twin.lti`).
+"""
 
 from .feedback import FeedbackController, FeedbackEstimator, HeldMeasurement
 from .pi import PILaw

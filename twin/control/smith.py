@@ -58,7 +58,7 @@ at t+P; ``interpolation_anchor`` says how:
 is driven by um = u + Kp2 * em^, pulling the model output towards the plant.
 
 **Online friction identification** (``friction_adaptation`` = gain g, 0 for none; the
-dissertation's future work, p.121): with a friction model (:class:`~twin.friction_model.
+dissertation's future work, p.121): with a friction model (:class:`~twin.control.friction_model.
 CoulombTF`), each new sample re-estimates the model's Coulomb term from how the residual
 moved since the previous one.  While the reference moves one way over the interval a
 friction error dF (V) makes the model run ahead of the plant at Kv dF, so::
@@ -80,7 +80,7 @@ measurement itself, so the controller is plain PI:
 
 >>> import numpy as np
 >>> from twin.lti import EQ_5_1
->>> from twin.timing import Measurement
+>>> from twin.sensing.timing import Measurement
 >>> sp = SmithPredictor(EQ_5_1, path_prediction="zoh")
 >>> sp.reset(np.zeros(2))
 >>> y = sp.estimate(0, [Measurement(0, 0, np.array([1e-6, 0.0]))])

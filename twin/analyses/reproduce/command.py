@@ -1,0 +1,35 @@
+"""``twin reproduce [TABLE ...]``: its arguments and what it runs."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .cases import reproduce
+from .report import format_report
+
+__all__ = ["cli_main", "add_arguments", "run_command"]
+
+
+def cli_main(tables=None, out_dir: str | Path = "results/reproduce", workers: int = 2,
+             duration_s: float | None = None, noise: str = "recording", stream=None) -> int:
+    """What ``twin reproduce [TABLE ...] [--out DIR]`` runs: prints the report, writes the files.
+
+    Returns the exit status (0; bad table names raise :class:`~twin.errors.UsageError`).
+    """
+    stream = stream or sys.stdout
+    result = reproduce(tables, out_dir, workers=workers, duration_s=duration_s, noise=noise)
+    print(format_report(result, tables or None), file=stream)
+    print(f"\nwrote {len(result.files)} files to {out_dir}", file=stream)
+    return 0
+
+
+def add_arguments(q, scenario_args) -> None:
+    q.add_argument("tables", nargs="*", metavar="TABLE", help="e.g. 5-1 6-9 (default: every simulation table)")
+    q.add_argument("--out", default="results/reproduce", metavar="DIR")
+    q.add_argument("--workers", type=int, default=2)
+    q.add_argument("--duration-s", type=float, default=None, help="simulated time per cell")
+
+
+def run_command(args) -> int:
+    return cli_main(args.tables or None, args.out, workers=args.workers, duration_s=args.duration_s)

@@ -1,0 +1,132 @@
+"""``twin reproduce``'s tables, report, CSV and plots."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .published import SIM_TABLES, TABLE_TITLES, TOLERANCE
+
+__all__ = ["ReproduceResult", "format_table", "format_report", "write_outputs"]
+
+
+@dataclass
+class ReproduceResult:
+    """What :func:`reproduce` found: one row per published cell, the trend checks, the misses."""
+
+    rows: list
+    trends: list                      # (name, holds: bool, detail)
+    outside: list                     # rows beyond +-TOLERANCE
+    settings: dict = field(default_factory=dict)
+    files: list = field(default_factory=list)
+
+    @property
+    def all_trends_hold(self) -> bool:
+        return all(ok for _, ok, _ in self.trends)
+
+    def table(self, name: str) -> list:
+        return [r for r in self.rows if r["table"] == name]
+
+
+
+def format_table(rows: list, table: str) -> str:
+    """One table as text: case, method, ours, published, difference."""
+    lines = [f"Table {table}: {TABLE_TITLES.get(table, '')} (RMS planar error, um)",
+             f"  {'delay|interval':>15} {'method':>9} {'ours':>8} {'published':>9} {'diff':>8} {'diff %':>7}"
+             f" {'no-noise':>8}"]
+    for r in rows:
+        if r["table"] != table:
+            continue
+        flag = "" if r["within"] else "  <- outside +-40%"
+        lines.append(f"  {str(r['delay_ms']) + ' ms|' + str(r['interval_cycles']):>15} {r['method']:>9}"
+                     f" {r['ours_um']:8.2f} {r['published_um']:9.2f} {r['diff_um']:+8.2f} {r['diff_pct']:+6.0f}%"
+                     f" {r['ours_clean_um']:8.2f}{flag}")
+    return "\n".join(lines)
+
+
+def format_report(result: ReproduceResult, tables=None) -> str:
+    tables = tables or sorted({r["table"] for r in result.rows}, key=SIM_TABLES.index)
+    st = result.settings
+    head = (f"twin reproduce: transfer-function plant (Eq. 5.2), model Eq. 5.3, PI Kc = 10 V/mm, Ti = 0.05 s, "
+            f"0.2 Hz 2 mm p-p sine, {st['duration_s']:g} s per run ({st['warmup_s']:g} s warm-up), "
+            f"noise: {st['noise']} ({max(st['recording_noise_um'], st['sensor_noise_um']):g} um/axis), "
+            f"corrector Kp2 = {st['corrector_gain_v_per_mm']:g} V/mm")
+    parts = [head, ""]
+    for t in tables:
+        parts += [format_table(result.rows, t), ""]
+    parts.append("Trends (the dissertation's claims):")
+    for name, ok, detail in result.trends:
+        parts.append(f"  [{'holds' if ok else 'FAILS'}] {name}: {detail}")
+    if result.outside:
+        parts.append("Cells outside +-40%:")
+        for r in result.outside:
+            parts.append(f"  Table {r['table']} {r['delay_ms']} ms|{r['interval_cycles']} {r['method']}: "
+                         f"ours {r['ours_um']:.2f} vs {r['published_um']:.2f} ({r['diff_pct']:+.0f}%)")
+    else:
+        parts.append("No cell outside +-40%.")
+    return "\n".join(parts)
+
+
+_FIELDS = ["table", "delay_ms", "interval_cycles", "method", "published_um", "ours_um", "diff_um", "diff_pct",
+           "within", "ours_clean_um"]
+
+
+def _write_csv(path: Path, rows: list) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=_FIELDS, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{r[k]:.4f}" if isinstance(r[k], float) else r[k]) for k in _FIELDS})
+    os.replace(tmp, path)
+
+
+def _plot(path: Path, rows: list, table: str) -> None:
+    from ..plotting import plt, save_figure  # noqa: PLC0415
+    labels = [f"{r['delay_ms']}|{r['interval_cycles']}\n{r['method']}" for r in rows]
+    x = np.arange(len(rows))
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.55 * len(rows) + 2), 4.2))
+    ax.bar(x - 0.2, [r["published_um"] for r in rows], 0.4, label="published (sim)", color="0.6")
+    ax.bar(x + 0.2, [r["ours_um"] for r in rows], 0.4, label="ours", color="tab:blue")
+    ax.errorbar(x - 0.2, [r["published_um"] for r in rows],
+                yerr=[[TOLERANCE * r["published_um"] for r in rows]] * 2, fmt="none", ecolor="k",
+                capsize=2, lw=0.8, label="+-40%")
+    ax.set_xticks(x, labels, fontsize=7)
+    ax.set_ylabel("RMS planar error (um)")
+    ax.set_xlabel("delay ms | interval cycles, method")
+    ax.set_title(f"Table {table}: {TABLE_TITLES.get(table, '')}")
+    ax.legend(fontsize=8)
+    save_figure(fig, path, dpi=110)
+
+
+def write_outputs(result: ReproduceResult, out_dir: Path, tables) -> list:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = []
+    for t in tables:
+        rows = result.table(t)
+        p = out_dir / f"table_{t}.csv"
+        _write_csv(p, rows)
+        files.append(p)
+        p = out_dir / f"table_{t}.png"
+        _plot(p, rows, t)
+        files.append(p)
+    p = out_dir / "reproduce.csv"
+    _write_csv(p, result.rows)
+    files.append(p)
+    p = out_dir / "trends.json"
+    data = {"settings": result.settings,
+            "trends": [{"claim": n, "holds": ok, "detail": d} for n, ok, d in result.trends],
+            "outside_tolerance": [{k: r[k] for k in _FIELDS} for r in result.outside]}
+    tmp = p.with_name(p.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    os.replace(tmp, p)
+    files.append(p)
+    p = out_dir / "report.txt"
+    p.write_text(format_report(result, tables) + "\n")
+    files.append(p)
+    return files

@@ -1,0 +1,272 @@
+"""The MuJoCo XY table: leadscrew drives, machine errors, encoders and the truth.
+
+:class:`XYTable` wraps ``models/xy_table.xml`` with named access, applies the scenario's
+machine errors and lubrication to the compiled model, steps the physics one control
+period at a time and reports
+
+- the **truth**: the tool point (camera optical centre) in the world = display frame;
+- the **encoder belief**: each screw's quantised angle turned into a planar position
+  through the *nominal* kinematics (nominal lead, perfectly square, straight axes).
+
+Examples
+--------
+>>> from twin.scenario import MachineConfig
+>>> table = XYTable(MachineConfig(squareness_urad=1000.0))
+>>> table.reset([0.0, 0.0])
+>>> table.step([0.0, 0.0])
+>>> table.true_position_m().round(9).tolist()
+[0.0, 0.0]
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from ..scenario import MachineConfig
+from .as_built import bow_polycoef, lead_polycoef, local_lead_polycoef, periodic_lead_error_m, y_guideway_axis
+from .drive import FRICTION_PRESETS, DriveParameters, friction_multiplier, friction_varies
+
+__all__ = ["XYTable", "MODEL_PATH", "AXES"]
+
+MODEL_PATH = Path(__file__).resolve().parents[2] / "models" / "xy_table.xml"
+AXES = ("x", "y")
+
+
+def _strided_view(array: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``array[index]`` as a view when the indices are evenly spaced (else a copy each read
+    would be needed, so refuse: the callers rely on it tracking the buffer)."""
+    index = np.asarray(index)
+    step = int(index[1] - index[0]) if index.size > 1 else 1
+    if step <= 0 or np.any(np.diff(index) != step):
+        raise ValueError(f"joint addresses {index.tolist()} are not evenly spaced")
+    return array[int(index[0]): int(index[-1]) + 1: step]
+
+
+class XYTable:
+    """The physical plant: two leadscrew axes in MuJoCo.
+
+    Parameters
+    ----------
+    machine : MachineConfig
+        As-built errors and lubrication.
+    control_period_s : float
+        One call of :meth:`step` advances the physics by this much.
+    encoder_lines : int
+        Lines per revolution of each rotary encoder (read in quadrature, x4).
+    drive : DriveParameters
+        Motor and screw; written into the model's armature, damping and gear.
+    """
+
+    def __init__(self, machine: MachineConfig | None = None, control_period_s: float = 0.002,
+                 encoder_lines: int = 2000, drive: DriveParameters | None = None,
+                 model_path: Path = MODEL_PATH):
+        self.machine = machine or MachineConfig()
+        self.drive = drive or DriveParameters()
+        self.model = self._compile(model_path, self.drive)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.n_substeps = int(round(control_period_s / m.opt.timestep))
+        if abs(self.n_substeps * m.opt.timestep - control_period_s) > 1e-12:
+            raise ValueError(f"control period {control_period_s} s is not a multiple of the physics step {m.opt.timestep} s")
+        self.control_period_s = control_period_s
+        self.encoder_count_m = self.drive.lead_m / (4 * encoder_lines)
+        self._counts_per_m = 1.0 / self.encoder_count_m
+
+        def jid(name):
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+
+        def eid(name):
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, name)
+
+        # qpos addresses of each axis's joints, and the equality/tendon ids
+        self._q = {f"{a}_{j}": m.jnt_qposadr[jid(f"{a}_{j}")]
+                   for a in AXES for j in ("rotor", "nut", "carriage", "straightness")}
+        self._dof = {k: m.jnt_dofadr[jid(k)] for k in self._q}
+        self._qa = {j: np.array([self._q[f"{a}_{j}"] for a in AXES]) for j in ("rotor", "nut", "carriage", "straightness")}
+        self._eq_lead = [eid(f"{a}_lead") for a in AXES]
+        self._eq_rigid = [eid(f"{a}_nut_rigid") for a in AXES]
+        self._eq_bow = [eid(f"{a}_bow") for a in AXES]
+        self._tendon = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, f"{a}_backlash") for a in AXES]
+        self._tool = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tool")
+        self._actuators = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{a}_motor") for a in AXES]
+        if self._actuators != [0, 1]:
+            raise ValueError("the MJCF must declare x_motor then y_motor first (the hot loop writes ctrl[0:2])")
+        self._ctrl_slice = slice(0, 2)
+        # the lead coupling changes during a run: thermal ramp, or the per-revolution error's
+        # local expansion following the screws
+        self._lead_moves = bool(self.machine.thermal_ramp_ppm_per_s or self.machine.periodic_lead_error_um)
+        # views onto MjData's fixed buffers, made once: the hot loop reads them every cycle
+        # and MjData's attribute access builds a new numpy wrapper on each call
+        d = self.data
+        self._ctrl = d.ctrl[self._ctrl_slice]
+        self._tool_xy = d.site_xpos[self._tool, :2]
+        self._rotor_q = _strided_view(d.qpos, self._qa["rotor"])
+        self._carriage_q = _strided_view(d.qpos, self._qa["carriage"])
+        self._rotor_dofs = [self._dof[f"{a}_rotor"] for a in AXES]
+        self._rotor_v = _strided_view(d.qvel, np.array(self._rotor_dofs))
+        self._friction_varies = friction_varies(self.machine)
+        self._apply_drive()
+        self._apply_geometry()
+        self.set_friction(self.machine.friction)
+        self._schedule = list(self.machine.friction_schedule)
+        self.reset()
+
+    # -- model set-up -------------------------------------------------------------------
+    @staticmethod
+    def _compile(model_path: Path, d: DriveParameters) -> mujoco.MjModel:
+        # The drive's inertia must be set before compiling: for a body on the world with a
+        # single slide (MuJoCo's "simple body" path) a run-time change of dof_armature is
+        # silently ignored by the dynamics.
+        spec = mujoco.MjSpec.from_file(str(model_path))
+        for a in AXES:
+            spec.joint(f"{a}_rotor").armature = d.reflected_mass_kg
+            motor = spec.actuator(f"{a}_motor")
+            motor.gear[0] = d.force_per_volt
+            motor.ctrlrange = [-d.voltage_limit_v, d.voltage_limit_v]
+        return spec.compile()
+
+    def _apply_drive(self):
+        m, d = self.model, self.drive
+        for a in AXES:
+            dof = self._dof[f"{a}_rotor"]
+            # MuJoCo's constraint softness scales with dof_invweight0; for a body on the
+            # world with a single slide it ignores the armature (the "simple body" path),
+            # which would make the screw coupling 40x softer on X than on Y.
+            m.dof_invweight0[dof] = 1.0 / (d.reflected_mass_kg + m.body_mass[m.dof_bodyid[dof]])
+
+    def _apply_geometry(self):
+        m, mc = self.model, self.machine
+        for name in ("y_carriage", "y_nut", "y_rotor"):
+            m.jnt_axis[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)] = y_guideway_axis(mc)
+        # the Y straightness slide stays perpendicular to the tilted guideway
+        s = y_guideway_axis(mc)
+        m.jnt_axis[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "y_straightness")] = (s[1], -s[0], 0.0)
+        for eq in self._eq_bow:
+            m.eq_data[eq, :5] = bow_polycoef(mc)
+        half_play = self._half_play = 0.5 * mc.backlash_um * 1e-6
+        for eq, ten in zip(self._eq_rigid, self._tendon):
+            rigid = half_play <= 0.0
+            m.eq_active0[eq] = rigid
+            m.tendon_limited[ten] = not rigid
+            m.tendon_range[ten] = (-half_play, half_play)
+        self._set_lead(0.0)
+
+    def _set_lead(self, t_s: float):
+        if not self.machine.periodic_lead_error_um:
+            c = lead_polycoef(self.machine, t_s)
+            for eq in self._eq_lead:
+                self.model.eq_data[eq, :5] = c
+            return
+        # the once-per-revolution error, re-expanded about where each screw is now
+        for eq, screw in zip(self._eq_lead, self._rotor_q):
+            self.model.eq_data[eq, :5] = local_lead_polycoef(self.machine, t_s, screw, self.drive.lead_m)
+
+    def set_friction(self, preset: str) -> None:
+        """Change the lubrication state (App. F) now; the model stays as compiled otherwise."""
+        p = FRICTION_PRESETS[preset]
+        m, d = self.model, self.drive
+        self._sliding_friction_n = d.torque_to_force(p.coulomb_nm)
+        for a in AXES:
+            dof = self._dof[f"{a}_rotor"]
+            m.dof_frictionloss[dof] = self._sliding_friction_n
+            m.dof_damping[dof] = d.reflected_damping_n_s_per_m + p.viscous_nm_s_per_rad * d.radians_per_metre ** 2
+        self.friction = preset
+
+    def remove_end_stops(self) -> None:
+        """Unlimited travel (a drive on a test bench): for open-loop identification sweeps."""
+        self.model.jnt_limited[:] = 0
+
+    def open_loop_x(self, voltage_v: np.ndarray, reading: str = "encoder") -> np.ndarray:
+        """Drive X open loop with a voltage sequence; X position (m) before each step.
+
+        ``reading`` is "encoder" (what a bench test measures) or "true".
+        """
+        read = self.encoder_position_m if reading == "encoder" else self.true_position_m
+        x = np.empty(len(voltage_v))
+        volts = np.zeros(2)
+        for k, uk in enumerate(voltage_v):
+            x[k] = read()[0]
+            volts[0] = uk
+            self.step(volts)
+        return x
+
+    # -- state --------------------------------------------------------------------------
+    def reset(self, position_m=(0.0, 0.0)) -> None:
+        """At rest with the encoders reading ``position_m`` (all couplings satisfied)."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        if self.machine.friction_schedule:
+            self.set_friction(self.machine.friction)
+        self._schedule = list(self.machine.friction_schedule)
+        lead = lead_polycoef(self.machine, 0.0)
+        bow = bow_polycoef(self.machine)
+        for a, s in zip(AXES, np.asarray(position_m, dtype=float)):
+            nut = lead[0] + lead[1] * s + periodic_lead_error_m(self.machine, s, self.drive.lead_m)
+            d.qpos[self._q[f"{a}_rotor"]] = s
+            d.qpos[self._q[f"{a}_nut"]] = nut
+            d.qpos[self._q[f"{a}_carriage"]] = nut
+            d.qpos[self._q[f"{a}_straightness"]] = bow[2] * nut ** 2
+        self._set_lead(0.0)                 # after the screws are placed: it expands about them
+        mujoco.mj_forward(m, d)
+        self._encoder = None
+
+    @property
+    def time_s(self) -> float:
+        return float(self.data.time)
+
+    def step(self, voltage_v) -> None:
+        """Apply motor voltages (clipped to the limit) for one control period."""
+        d = self.data
+        self._ctrl[:] = voltage_v
+        if self.machine.drive_offset_v:
+            self._ctrl += self.machine.drive_offset_v
+        if self._lead_moves:
+            self._set_lead(d.time)
+        while self._schedule and self._schedule[0][0] <= d.time:
+            self.set_friction(self._schedule.pop(0)[1])
+        if self._friction_varies:
+            # Stribeck and ripple, held for the control period (MuJoCo's frictionloss is a
+            # constant per dof, so the twin sets it from where and how fast each screw is)
+            scale = friction_multiplier(self.machine, self._rotor_v, self._rotor_q)
+            self.model.dof_frictionloss[self._rotor_dofs] = self._sliding_friction_n * scale
+        mujoco.mj_step(self.model, d, nstep=self.n_substeps)
+        # mj_step leaves positions of bodies/sites at the start of its last substep; bring
+        # them to the integrated state so truth and encoder refer to the same instant
+        mujoco.mj_kinematics(self.model, d)
+        self._encoder = None
+
+    # -- readings -----------------------------------------------------------------------
+    def true_position_m(self) -> np.ndarray:
+        """The tool point in the display (world) frame."""
+        return self._tool_xy.copy()
+
+    def encoder_position_m(self) -> np.ndarray:
+        """What the encoders + nominal kinematics believe the tool position is."""
+        if self._encoder is None:  # read once per control period (loop and sensor both ask)
+            # Python's round() is half-to-even like np.rint, and on two floats much cheaper
+            (qx, qy), c, q = self._rotor_q.tolist(), self._counts_per_m, self.encoder_count_m
+            self._encoder = np.array((round(qx * c) * q, round(qy * c) * q))
+        return self._encoder
+
+    def carriage_position_m(self) -> np.ndarray:
+        """The carriages' joint coordinates along their own guideways (for drawing)."""
+        return self._carriage_q.copy()
+
+    def coupling_violation_m(self) -> np.ndarray:
+        """How far each soft coupling is from exact: x/y lead, x/y nut link, x/y bow (m).
+
+        Nut link: with backlash, how far the carriage sits outside the play; without it,
+        carriage - nut.
+        """
+        q, m = self.data.qpos, self.model
+        rotor, nut, carriage, bow = (q[self._qa[j]] for j in ("rotor", "nut", "carriage", "straightness"))
+        lead = m.eq_data[self._eq_lead, :5]          # nut = sum_i c_i rotor^i (MuJoCo's joint coupling)
+        out = np.empty(6)
+        out[0:2] = nut - np.einsum("ai,ai->a", lead, rotor[:, None] ** np.arange(5))
+        gap = carriage - nut
+        out[2:4] = gap if self._half_play <= 0 else np.sign(gap) * np.maximum(0.0, np.abs(gap) - self._half_play)
+        out[4:6] = bow - m.eq_data[self._eq_bow, 2] * carriage ** 2
+        return out

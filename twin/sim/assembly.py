@@ -1,0 +1,110 @@
+"""Scenario -> the parts of one run: plant, sensor, controller, reference.
+
+The only module that knows every kind of plant, sensor and controller; the loop gets
+the assembled parts and never looks at the scenario's kinds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..control import FeedbackController, HeldMeasurement, PILaw
+from ..errors import UsageError
+from ..lti import EQ_5_1
+from ..scenario import Scenario
+from ..sensing.sensors import EmulatedSensor, EncoderSensor, Sensor
+from ..sensing.timing import MeasurementSchedule
+from ..trajectories import Trajectory, make_trajectory
+
+__all__ = ["Parts", "assemble", "lookahead_cycles"]
+
+
+@dataclass
+class Parts:
+    plant: object
+    sensor: Sensor
+    controller: FeedbackController
+    trajectory: Trajectory
+    reference: np.ndarray      # (n_cycles + lookahead + 1, 2) m
+    model: object = None       # the Smith model, if any
+
+
+def lookahead_cycles(s: Scenario) -> int:
+    """How far past the run the reference must be known (interpolation looks ahead)."""
+    return s.delay_cycles + 4 * s.interval + 2
+
+
+def _rng(s: Scenario, stream: int) -> np.random.Generator:
+    # independent, reproducible streams per purpose (noise, camera, ...)
+    return np.random.default_rng([s.run.seed, stream])
+
+
+def build_plant(s: Scenario):
+    if s.plant.kind == "mujoco":
+        from ..machine.table import XYTable
+        return XYTable(s.machine, s.control_period_s, encoder_lines=s.sensor.encoder_lines)
+    from ..plants import TransferFunctionPlant  # noqa: PLC0415 - only when asked for
+    return TransferFunctionPlant(EQ_5_1, dt=s.control_period_s)
+
+
+def build_sensor(s: Scenario, trajectory: Trajectory, plant) -> Sensor:
+    if s.sensor.kind == "encoder":
+        return EncoderSensor()
+    schedule = MeasurementSchedule(s.interval, s.delay_cycles, s.sensor.averaging)
+    if s.sensor.kind == "emulated":
+        noise = None if s.sensor.noise_um < 0 else s.sensor.noise_um * 1e-6
+        return EmulatedSensor(schedule, noise, _rng(s, 1))
+    from ..sensing.camera_sensor import CameraSensor  # noqa: PLC0415 - pulls in rendering
+    return CameraSensor.from_scenario(s, schedule, trajectory, plant, _rng(s, 2))
+
+
+def build_model(s: Scenario):
+    """The Smith predictor's model of one axis, in mm per V."""
+    from ..lti import EQ_5_3
+    choice = s.controller.model
+    if choice == "auto":
+        choice = "eq5.3" if s.plant.kind == "transfer-function" else "identified"
+    if choice == "eq5.1":
+        model = EQ_5_1.copy()
+    elif choice == "eq5.3":
+        model = EQ_5_3.copy()
+    else:
+        from .identification import identified_model  # noqa: PLC0415 - runs a sweep the first time
+        model = identified_model(s, with_friction=choice == "identified")
+    scale = s.controller.model_friction_scale
+    if scale == 1.0:
+        return model
+    return model.with_friction_scale(scale)    # the scenario refuses a scale on a linear model
+
+
+def build_estimator(s: Scenario, reference: np.ndarray):
+    if s.controller.kind == "pi":
+        return HeldMeasurement(), None
+    try:
+        from ..control.smith import SmithPredictor  # noqa: PLC0415
+    except ImportError as exc:  # pragma: no cover - until the predictors land
+        raise UsageError(f"controller.kind = '{s.controller.kind}' is not available in this build: {exc}") from None
+    model = build_model(s)
+    return SmithPredictor.from_scenario(s, model, reference), model
+
+
+def assemble(s: Scenario) -> Parts:
+    trajectory = make_trajectory(s.trajectory, seed=s.run.seed)
+    reference = trajectory.sample(s.n_cycles, s.control_period_s, lookahead_cycles(s))
+    plant = build_plant(s)
+    sensor = build_sensor(s, trajectory, plant)
+    estimator, model = build_estimator(s, reference)
+    pi = PILaw(s.controller.kc * 1e3, s.controller.ti_s, s.control_period_s, limit_v=10.0)
+    ff = friction = 0.0
+    if s.controller.feedforward or s.controller.friction_feedforward:
+        # feedforward from what the controller knows of the drive: its model (the Smith
+        # model, or the same identified model for PI)
+        drive = model or build_model(s)
+        if s.controller.feedforward:
+            ff = 1.0 / (drive.velocity_gain() * 1e-3)   # mm/s per V -> V per m/s
+        if s.controller.friction_feedforward:
+            friction = getattr(drive, "coulomb_v", 0.0)
+    controller = FeedbackController(pi, estimator, reference, s.control_period_s, ff, friction)
+    return Parts(plant, sensor, controller, trajectory, reference, model)

@@ -1,0 +1,57 @@
+"""Checks a command runs on a scenario before it runs it.
+
+The aliasing warning (dissertation p.115-116): a vision sensor capturing one frame every
+P control cycles samples the tool at fs = 1 / (P T); a reference component above fs / 2
+cannot be resolved and appears as a false lower frequency.  ``twin aliasing``
+(:mod:`twin.analyses.aliasing`) demonstrates it; every command warns about it here.
+
+Examples
+--------
+>>> from twin.scenario import load_scenario
+>>> s = load_scenario("default", ['sensor.kind="emulated"', "sensor.interval_cycles=50",
+...                               "trajectory.frequency_hz=7"])
+>>> vision_nyquist_hz(s)
+5.0
+>>> aliasing_message(s).split(":")[0]
+'the reference contains 7 Hz, above the vision Nyquist frequency 5 Hz (one frame every 50 cycles)'
+"""
+
+from __future__ import annotations
+
+import sys
+
+from ..trajectories import make_trajectory
+
+__all__ = ["vision_sample_rate_hz", "vision_nyquist_hz", "aliasing_message", "warn_aliasing"]
+
+
+def vision_sample_rate_hz(s) -> float | None:
+    """Captures per second of the scenario's vision sensor (None for the encoder)."""
+    if s.sensor.kind == "encoder":
+        return None
+    return 1.0 / (s.interval * s.control_period_s)
+
+
+def vision_nyquist_hz(s) -> float | None:
+    fs = vision_sample_rate_hz(s)
+    return None if fs is None else 0.5 * fs
+
+
+def aliasing_message(s) -> str | None:
+    """The start-up warning for scenario ``s``, or None when its reference is resolvable."""
+    nyquist = vision_nyquist_hz(s)
+    if nyquist is None:
+        return None
+    f = make_trajectory(s.trajectory, seed=s.run.seed).highest_frequency_hz
+    if f > nyquist:
+        return (f"the reference contains {f:g} Hz, above the vision Nyquist frequency "
+                f"{nyquist:g} Hz (one frame every {s.interval} cycles): expect aliasing")
+    return None
+
+
+def warn_aliasing(s, stream=None) -> bool:
+    """Print the aliasing warning (``twin: warning: ...``) on stderr; True if it warned."""
+    msg = aliasing_message(s)
+    if msg:
+        print(f"twin: warning: {msg}", file=stream or sys.stderr)
+    return msg is not None

@@ -1,0 +1,114 @@
+"""metrics.json and the time-series file of a run.
+
+Errors are of the **true** tool point in the display (world) frame unless named
+otherwise; RMS over the run after ``run.warmup_s``.  Files are written to a temporary
+name and renamed, so a crash never leaves a half-written file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..paths import atomic_write_text
+from .result import RunResult
+
+__all__ = ["compute_metrics", "write_outputs", "format_summary"]
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else float("nan")
+
+
+def compute_metrics(r: RunResult) -> dict:
+    s = r.scenario
+    keep = r.t_s >= s.run.warmup_s
+    err = r.reference_m - r.true_m
+    planar = np.linalg.norm(err, axis=1)[keep]
+    enc_err = np.linalg.norm(r.reference_m - r.encoder_m, axis=1)[keep]
+    gap = np.linalg.norm(r.true_m - r.encoder_m, axis=1)[keep]
+    m = {
+        "scenario": s.name,
+        "plant": s.plant.kind,
+        "sensor": s.sensor.kind,
+        "controller": s.controller_label,
+        "trajectory": s.trajectory.kind,
+        "duration_s": float(r.n * s.control_period_s),
+        "wall_time_s": r.wall_time_s,
+        "real_time_factor": float(r.n * s.control_period_s / r.wall_time_s) if r.wall_time_s > 0 else None,
+        "rms_planar_error_um": _rms(planar) * 1e6,
+        "max_planar_error_um": float(planar.max() * 1e6) if planar.size else float("nan"),
+        "rms_axis_error_um": {"x": _rms(err[keep, 0]) * 1e6, "y": _rms(err[keep, 1]) * 1e6},
+        "encoder_believed_rms_error_um": _rms(enc_err) * 1e6,
+        "rms_true_minus_encoder_um": _rms(gap) * 1e6,
+        "max_abs_voltage_v": float(np.abs(r.voltage_v).max()) if r.n else 0.0,
+        "vision": None,
+        "interrupted": r.interrupted,
+        "seed": s.run.seed,
+    }
+    if r.coupling_violation_m is not None and r.n:
+        v = r.coupling_violation_m
+        m["coupling_violation_rms_um"] = {
+            name: _rms(v[:, i]) * 1e6 for i, name in enumerate(
+                ("x_lead", "y_lead", "x_nut", "y_nut", "x_bow", "y_bow"))}
+    if s.sensor.kind != "encoder":
+        log = r.measurements
+        valid = log[:, 6] > 0.5 if log.size else np.zeros(0, bool)
+        e = np.linalg.norm(log[valid, 2:4] - log[valid, 4:6], axis=1) if log.size else np.zeros(0)
+        m["vision"] = {
+            "frames": int(r.sensor_stats.get("frames", 0)),
+            "lost_frames": int(r.sensor_stats.get("lost_frames", 0)),
+            "measurements": int(len(log)),
+            "rms_measurement_error_um": _rms(e) * 1e6,
+            "max_measurement_error_um": float(e.max() * 1e6) if e.size else float("nan"),
+            "delay_ms": s.sensor.delay_ms,
+            "interval_cycles": s.interval,
+        }
+    return m
+
+
+def write_outputs(r: RunResult, out_dir: Path, metrics: dict | None = None) -> dict:
+    """Write ``metrics.json``, ``timeseries.csv`` and ``measurements.csv`` into out_dir."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    metrics = metrics or compute_metrics(r)
+    cols = np.column_stack([
+        r.t_s, r.reference_m * 1e3, r.true_m * 1e3, r.encoder_m * 1e3, r.feedback_m * 1e3, r.voltage_v])
+    header = "t_s,ref_x_mm,ref_y_mm,true_x_mm,true_y_mm,encoder_x_mm,encoder_y_mm,feedback_x_mm,feedback_y_mm,u_x_v,u_y_v"
+    tmp = out_dir / "timeseries.csv.tmp"
+    np.savetxt(tmp, cols, delimiter=",", header=header, comments="", fmt="%.9g")
+    os.replace(tmp, out_dir / "timeseries.csv")
+    if r.measurements.size:
+        meas = r.measurements.copy()
+        dt = r.scenario.control_period_s
+        meas_out = np.column_stack([meas[:, 0] * dt, meas[:, 1] * dt, meas[:, 2:6] * 1e3, meas[:, 6]])
+        tmp = out_dir / "measurements.csv.tmp"
+        np.savetxt(tmp, meas_out, delimiter=",", comments="", fmt="%.9g",
+                   header="capture_s,release_s,measured_x_mm,measured_y_mm,true_x_mm,true_y_mm,valid")
+        os.replace(tmp, out_dir / "measurements.csv")
+    atomic_write_text(out_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
+    return metrics
+
+
+def format_summary(m: dict) -> str:
+    """The few lines ``twin run`` prints of a run's metrics."""
+    lines = [
+        f"scenario {m['scenario']}: plant {m['plant']}, sensor {m['sensor']}, controller {m['controller']}",
+        f"  true RMS planar error      {m['rms_planar_error_um']:10.2f} um   (max {m['max_planar_error_um']:.2f} um)",
+        f"  encoder-believed RMS error {m['encoder_believed_rms_error_um']:10.2f} um",
+        f"  true - encoder RMS         {m['rms_true_minus_encoder_um']:10.2f} um   (what the encoder cannot see)",
+    ]
+    if m.get("vision"):
+        v = m["vision"]
+        lines.append(f"  vision: {v['measurements']} measurements, {v['lost_frames']} lost frames, "
+                     f"measurement error RMS {v['rms_measurement_error_um']:.2f} um, max {v['max_measurement_error_um']:.2f} um")
+    if "coupling_violation_rms_um" in m:
+        worst = max(m["coupling_violation_rms_um"].values())
+        lines.append(f"  worst coupling violation   {worst:10.4f} um RMS")
+    lines.append(f"  {m['duration_s']:.1f} s simulated in {m['wall_time_s']:.2f} s ({m['real_time_factor']:.1f}x real time)")
+    if m.get("interrupted"):
+        lines.append("  INTERRUPTED: results hold the cycles done so far")
+    return "\n".join(lines)

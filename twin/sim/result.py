@@ -1,0 +1,40 @@
+"""What one run produced: :class:`RunResult`, the loop's output and every analysis's input."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..scenario import Scenario
+
+__all__ = ["RunResult", "VIOLATION_STRIDE"]
+
+# The coupling violation is a statistic of the physics, not a signal the loop uses:
+# sampling it every 10th cycle keeps its RMS honest at a tenth of the cost.
+VIOLATION_STRIDE = 10
+
+
+@dataclass
+class RunResult:
+    """Everything one run produced, SI units, one row per control cycle."""
+
+    scenario: Scenario
+    t_s: np.ndarray
+    reference_m: np.ndarray
+    true_m: np.ndarray
+    encoder_m: np.ndarray
+    feedback_m: np.ndarray
+    voltage_v: np.ndarray
+    carriage_m: np.ndarray
+    coupling_violation_m: np.ndarray | None   # every VIOLATION_STRIDE-th cycle
+    measurements: np.ndarray          # sensor log rows (see Sensor.log)
+    wall_time_s: float
+    interrupted: bool = False
+    sensor_stats: dict = field(default_factory=dict)
+    model: object = None
+    metrics: dict | None = None       # compute_metrics(), when the caller asked for it (twin.run)
+
+    @property
+    def n(self) -> int:
+        return len(self.t_s)
