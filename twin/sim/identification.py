@@ -103,6 +103,9 @@ def identify(machine: MachineConfig | None = None, duration_s: float = 120.0, dt
     return IdentificationReport(fit, val, gain, pole, ok, friction_model, friction_fit, friction_val)
 
 
+#: bumped when the cached file's contents change meaning (2: the friction model keeps its own delay)
+CACHE_FORMAT = 2
+
 #: machine keys that shape the drive's friction: part of what identification sees
 FRICTION_SHAPE_KEYS = ("stiction_ratio", "stribeck_velocity_mm_s", "friction_ripple_pct", "friction_ripple_period_mm")
 
@@ -113,7 +116,7 @@ def _cache_key(machine: MachineConfig) -> str:
     twin_dir = Path(__file__).resolve().parents[1]
     sources = [twin_dir / "machine" / "table.py", twin_dir / "control" / "friction_model.py",
                twin_dir / "sim" / "identification.py", MODEL_PATH]
-    key_src = json.dumps([dataclasses.asdict(DriveParameters()), dataclasses.asdict(FRICTION_PRESETS[machine.friction]),
+    key_src = json.dumps([CACHE_FORMAT, dataclasses.asdict(DriveParameters()), dataclasses.asdict(FRICTION_PRESETS[machine.friction]),
                           {k: getattr(machine, k) for k in FRICTION_SHAPE_KEYS},
                           [hashlib.sha1(p.read_bytes()).hexdigest() for p in sources]], sort_keys=True)
     return hashlib.sha1(key_src.encode()).hexdigest()[:12]
@@ -136,10 +139,12 @@ def identified_model(s: Scenario, with_friction: bool = True) -> DiscreteTF:
         rep = identify(machine)
         lin, fr = rep.model, rep.friction_model
         d = {"num": lin.num.tolist(), "den": lin.den.tolist(), "delay": lin.delay, "dt": lin.dt,
-             "friction": {"num": fr.num.tolist(), "den": fr.den.tolist(), "coulomb_v": fr.coulomb_v}}
+             "friction": {"num": fr.num.tolist(), "den": fr.den.tolist(), "delay": fr.delay,
+                          "coulomb_v": fr.coulomb_v}}
         path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(path, json.dumps(d))
     if with_friction:
         f = d["friction"]
-        return CoulombTF(f["num"], f["den"], d["delay"], d["dt"], f["coulomb_v"])
+        # the friction model's input delay is its own (chosen by validation), not the ARX's
+        return CoulombTF(f["num"], f["den"], f["delay"], d["dt"], f["coulomb_v"])
     return DiscreteTF(d["num"], d["den"], d["delay"], d["dt"])
