@@ -50,8 +50,8 @@ class ResidualLog(FeedbackEstimator):
         self.feedback_residual_mm[:] = np.nan
         self.samples.clear()
 
-    def estimate(self, k: int, released: list) -> np.ndarray:
-        y_hat = self.inner.estimate(k, released)
+    def estimate(self, k: int, released: list, encoder_m=None) -> np.ndarray:
+        y_hat = self.inner.estimate(k, released, encoder_m)
         ym = np.asarray(self.inner.model_output_mm, dtype=float)
         if k < len(self.model_mm):
             self.model_mm[k, : len(ym)] = ym

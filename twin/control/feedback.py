@@ -1,7 +1,8 @@
 """A controller = the PI law + a feedback estimator (+ optional velocity feedforward).
 
 The estimator says where the controller believes the tool is at cycle k from what the
-sensor has released so far:
+sensor has released so far and, on every run, the encoder reading of cycle k (the table
+always has its encoders; an estimator that does not use them ignores it):
 
 - :class:`HeldMeasurement`: the latest valid measurement, held (PI on the encoder, or PI
   on vision with no predictor);
@@ -20,12 +21,16 @@ __all__ = ["FeedbackEstimator", "HeldMeasurement", "FeedbackController"]
 
 
 class FeedbackEstimator:
-    """Interface: ``estimate(k, released) -> (2,)`` then ``after_control(k, u)``."""
+    """Interface: ``estimate(k, released, encoder_m) -> (2,)`` then ``after_control(k, u)``.
+
+    ``released`` holds the sensor's measurements released at cycle k; ``encoder_m`` is
+    the encoder + nominal kinematics reading of cycle k (None where a caller has none).
+    """
 
     def reset(self, position_m: np.ndarray) -> None:
         raise NotImplementedError
 
-    def estimate(self, k: int, released: list) -> np.ndarray:
+    def estimate(self, k: int, released: list, encoder_m: np.ndarray | None = None) -> np.ndarray:
         raise NotImplementedError
 
     def after_control(self, k: int, voltage_v: np.ndarray) -> None:
@@ -38,7 +43,7 @@ class HeldMeasurement(FeedbackEstimator):
     def reset(self, position_m):
         self.held = np.array(position_m, dtype=float)
 
-    def estimate(self, k, released):
+    def estimate(self, k, released, encoder_m=None):
         for m in released:
             if m.valid:
                 self.held = m.position_m
@@ -78,9 +83,10 @@ class FeedbackController:
         self.pi.reset()
         self.estimator.reset(np.asarray(position_m, dtype=float))
 
-    def update(self, k: int, released: list) -> tuple[np.ndarray, np.ndarray]:
-        """(voltage, feedback estimate) for cycle k."""
-        y_hat = self.estimator.estimate(k, released)
+    def update(self, k: int, released: list, encoder_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(voltage, feedback estimate) for cycle k from the released measurements and the
+        encoder reading of cycle k."""
+        y_hat = self.estimator.estimate(k, released, encoder_m)
         ff = self._feedforward[k] if self._has_feedforward else 0.0
         u = self.pi.update(self.reference[k] - y_hat, ff)
         self.estimator.after_control(k, u)

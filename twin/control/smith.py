@@ -184,7 +184,7 @@ class SmithPredictor(FeedbackEstimator):
         self.predicted_model_mm = np.full(self.n_axes, np.nan)   # PM(k)
         self.model_output_mm = pos_mm.copy()
 
-    def estimate(self, k: int, released: list) -> np.ndarray:
+    def estimate(self, k: int, released: list, encoder_m=None) -> np.ndarray:
         ym = np.array([m.output for m in self.models])
         self.model_output_mm = ym
         self._record(k, ym)

@@ -4,7 +4,9 @@ Every control cycle k (period T)::
 
     y_true(k), y_enc(k)          read the plant (depends on inputs up to k-1)
     released = sensor.poll(k)    capture if due; measurements whose delay has passed
-    u(k) = controller(k, ...)    PI on the feedback estimate
+    u(k) = controller(k, released, y_enc(k))
+                                 PI on the feedback estimate; every controller gets the
+                                 encoder reading of cycle k, whatever the sensor
     plant.step(u(k))             physics for one period
 
 An interrupted run (Ctrl-C) keeps the cycles done so far: :func:`simulate` returns a
@@ -59,7 +61,7 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
             true[k] = plant.true_position_m()
             enc[k] = plant.encoder_position_m()
             released = sensor.poll(k, plant, ref[k])
-            u, y_hat = controller.update(k, released)
+            u, y_hat = controller.update(k, released, enc[k])
             fb[k] = y_hat
             u_log[k] = u
             if has_carriage:

@@ -113,7 +113,7 @@ class _LiftedLoop:
     def step(self, k: int) -> None:
         """One control cycle, in :func:`twin.sim.loop.simulate`'s order."""
         released = self.sensor.poll(k, self.plant, self.reference[k])
-        u, _ = self.controller.update(k, released)
+        u, _ = self.controller.update(k, released, self.plant.encoder_position_m())
         self.plant.step(u)
 
     # -- the state as named slots ------------------------------------------------------
