@@ -120,11 +120,14 @@ class SensorConfig:
     display_refresh_hz: float = _f(60.0, 1.0, 1000.0, "LCD refresh rate")
     target: str = _c("disc", ("disc", "ring", "cross"), "target shape drawn on the LCD")
     target_radius_px: float = _f(6.0, 1.0, 60.0, "target radius in LCD pixels")
+    blackouts: list = field(default_factory=list, metadata={
+        "doc": "[[t0_s, t1_s], ...]: vision lost; a frame captured in [t0, t1) is a lost frame"})
 
 
 @dataclass
 class ControllerConfig:
-    kind: str = _c("pi", ("pi", "smith", "modified-smith"))
+    kind: str = _c("pi", ("pi", "smith", "modified-smith", "fusion"),
+                   "fusion: PI on the encoders + the tool offset learned from vision (twin.control.fusion)")
     path_prediction: str = _c("zoh", PATH_PREDICTIONS)
     corrector_gain: float = _f(0.0, 0.0, 1000.0, "model input corrector Kp2 (V/mm)")
     kc: float = _f(10.0, 0.0, 1000.0, "PI proportional gain (V/mm)")
@@ -142,6 +145,18 @@ class ControllerConfig:
     model_friction_scale: float = _f(1.0, 0.0, 10.0,
                                      "scale on the identified model's Coulomb friction: a model that has drifted "
                                      "from the plant since identification (1 = as identified)")
+    compensation: str = field(default="", metadata={
+        "doc": "a compensation table (compensation.json from `twin calibrate`) applied to the encoder path "
+               "(pi on sensor.kind = 'encoder'), or the fusion's starting map; '' for none"})
+    map_spacing_mm: float = _f(2.5, 0.1, 100.0, "fusion: knot spacing of the learned pitch and cross tables")
+    drift_um_per_sqrt_s: float = _f(0.05, 0.0, 100.0, "fusion: random-walk intensity of the offset (thermal drift)")
+    gate_sigma: float = _f(5.0, 1.0, 1e6, "fusion: innovation gate, standard deviations")
+    reversal_compensation: bool = field(default=True, metadata={
+        "doc": "fusion / compensation: drive through the lost motion and switch the friction feedforward at each "
+               "reversal of the a priori reference"})
+    traverse_ms: float = _f(30.0, 2.0, 1000.0, "reversal compensation: time the nut takes to cross the play")
+    reversal_learning_v_per_mm: float = _f(2.0, 0.0, 100.0, "reversal compensation: learning gain per pass "
+                                           "(iterative learning of the feedforward around each reversal; 0 = off)")
 
 
 @dataclass
@@ -191,8 +206,11 @@ class Scenario:
     @property
     def controller_label(self) -> str:
         c = self.controller
+        table = "+compensation" if c.compensation else ""
         if c.kind == "pi":
-            return "pi"
+            return "pi" + table
+        if c.kind == "fusion":
+            return "fusion" + table + ("" if c.reversal_compensation else "/no-reversal-compensation")
         label = f"{c.kind}/{c.path_prediction}"
         return label + ("+corrector" if c.corrector_gain > 0 else "")
 
@@ -333,6 +351,8 @@ def _check(key: str, f: dataclasses.Field, value):
             raise ScenarioError(f"{key} = {value!r}: expected a list")
         if key == "machine.friction_schedule":
             return _check_schedule(key, value)
+        if key == "sensor.blackouts":
+            return _check_intervals(key, value)
         n = meta.get("length")
         if n is not None and len(value) != n:
             raise ScenarioError(f"{key} = {value!r}: expected a list of {n} numbers")
@@ -366,6 +386,17 @@ def _check_schedule(key, value):
     return sorted(out)
 
 
+def _check_intervals(key, value):
+    out = []
+    for item in value:
+        ok = (isinstance(item, list) and len(item) == 2
+              and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in item))
+        if not ok or not 0.0 <= item[0] < item[1]:
+            raise ScenarioError(f"{key}: each entry must be [t0_s, t1_s] with 0 <= t0_s < t1_s, e.g. [[30.0, 1e9]]")
+        out.append([float(item[0]), float(item[1])])
+    return sorted(out)
+
+
 def _check_consistency(s: Scenario):
     c = s.controller
     linear = c.model in ("eq5.1", "eq5.3", "identified-linear") or (
@@ -383,7 +414,18 @@ def _check_consistency(s: Scenario):
         raise ScenarioError(f"run.warmup_s = {s.run.warmup_s} must be shorter than run.duration_s = {s.run.duration_s}")
     if s.plant.kind == "transfer-function" and s.sensor.kind == "camera":
         raise ScenarioError("sensor.kind = 'camera' needs plant.kind = 'mujoco' (the transfer-function plant has no table to film)")
-    if s.controller.kind == "pi" and (s.controller.path_prediction != "zoh" or s.controller.corrector_gain > 0):
+    # (fusion ignores the predictors' keys: a Smith scenario runs under fusion with one --set)
+    if c.kind == "pi" and (c.path_prediction != "zoh" or c.corrector_gain > 0):
         raise ScenarioError("controller.path_prediction / corrector_gain need controller.kind = 'smith' or 'modified-smith'")
+    if c.kind == "fusion" and s.sensor.kind == "encoder":
+        raise ScenarioError("controller.kind = 'fusion' learns from vision: set sensor.kind = 'camera' or 'emulated'")
+    if c.compensation:
+        if c.kind in ("smith", "modified-smith") or (c.kind == "pi" and s.sensor.kind != "encoder"):
+            raise ScenarioError(f"controller.compensation applies to the encoder path (controller.kind = 'pi' with "
+                                f"sensor.kind = 'encoder') or to controller.kind = 'fusion', not to "
+                                f"{c.kind} on sensor.kind = '{s.sensor.kind}'")
+        if not Path(c.compensation).is_file():
+            raise ScenarioError(f"controller.compensation = {c.compensation!r}: file not found (write one with "
+                                f"`twin calibrate SCENARIO --out DIR`, then give DIR/compensation.json)")
     if s.controller.kind == "smith" and (s.controller.path_prediction != "zoh"):
         raise ScenarioError("controller.kind = 'smith' holds the residual (zoh); use 'modified-smith' for path_prediction")

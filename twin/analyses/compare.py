@@ -6,14 +6,24 @@ A set-up is named like ``metrics.json``'s controller field, plus the sensor:
 - ``vision-pi``: PI on the held vision measurement (the scenario's sensor);
 - ``smith``: Smith predictor, ZOH residual, on vision;
 - ``modified-smith/interp2+corrector`` (any prediction, with or without ``+corrector``);
+- ``fusion``: PI on the encoders + the tool offset learned from the scenario's vision
+  (``fusion+compensation``: starting from the table below);
+- ``encoder-pi+compensation``: the encoder path with a compensation table: the scenario's
+  ``controller.compensation``, or one measured first by a ``twin calibrate`` pass (written
+  to the output folder);
 - any vision set-up + ``@continuous``: the same controller on emulated vision taken every
   cycle with no delay, the yardstick for what the camera's timing costs.
+
+Besides the table and ``compare.png`` it writes ``learning.png`` (error per period of the
+reference: the learning curve) when the run holds two periods or more, and, when the
+scenario has ``sensor.blackouts``, prints how each set-up fares once vision is lost.
 """
 
 from __future__ import annotations
 
 import csv
 import json
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -22,15 +32,19 @@ from ..errors import UsageError
 from ..paths import atomic_write_text, check_writable
 from ..progress import cycle_progress
 from ..scenario import PATH_PREDICTIONS, Scenario, load_scenario
+from .learning import format_per_period, plot_learning, vision_loss_summary
 
 __all__ = ["setup_overrides", "compare", "format_table", "plot_compare", "DEFAULT_SETUPS",
            "add_arguments", "run_command"]
 
-DEFAULT_SETUPS = ("encoder-pi", "vision-pi", "smith", "smith+corrector", "modified-smith/foh+corrector",
-                  "modified-smith/interp2+corrector")
+DEFAULT_SETUPS = ("encoder-pi", "encoder-pi+compensation", "vision-pi", "smith", "smith+corrector",
+                  "modified-smith/foh+corrector", "modified-smith/interp2+corrector", "fusion")
 
 
 CONTINUOUS = "@continuous"
+TABLE = "+compensation"
+#: stands for the compensation table in a set-up's overrides until it is known (see compare)
+TABLE_TO_MEASURE = "<measured by a calibration pass>"
 
 
 def setup_overrides(name: str, s: Scenario) -> dict:
@@ -44,30 +58,59 @@ def setup_overrides(name: str, s: Scenario) -> dict:
         return over
     vision_kind = s.sensor.kind if s.sensor.kind != "encoder" else "emulated"
     gain = s.controller.corrector_gain or 1.0
-    if name == "encoder-pi":
-        return {"sensor": {"kind": "encoder"}, "controller": {"kind": "pi", "path_prediction": "zoh", "corrector_gain": 0.0}}
+    table = s.controller.compensation or TABLE_TO_MEASURE
+    plain = {"path_prediction": "zoh", "corrector_gain": 0.0, "compensation": ""}
+    if name in ("encoder-pi", "encoder-pi" + TABLE):
+        return {"sensor": {"kind": "encoder"},
+                "controller": {"kind": "pi", **plain, "compensation": table if name.endswith(TABLE) else ""}}
     if name == "vision-pi":
-        return {"sensor": {"kind": vision_kind}, "controller": {"kind": "pi", "path_prediction": "zoh", "corrector_gain": 0.0}}
+        return {"sensor": {"kind": vision_kind}, "controller": {"kind": "pi", **plain}}
+    if name in ("fusion", "fusion" + TABLE):
+        return {"sensor": {"kind": vision_kind},
+                "controller": {"kind": "fusion", **plain, "compensation": table if name.endswith(TABLE) else ""}}
     corrector = name.endswith("+corrector")
     base, _, rest = name.removesuffix("+corrector").partition("/")
     prediction = rest or "zoh"
     if base == "smith" and not rest:
         return {"sensor": {"kind": vision_kind},
-                "controller": {"kind": "smith", "path_prediction": "zoh", "corrector_gain": gain if corrector else 0.0}}
+                "controller": {"kind": "smith", **plain, "corrector_gain": gain if corrector else 0.0}}
     if base == "modified-smith" and prediction in PATH_PREDICTIONS:
         return {"sensor": {"kind": vision_kind},
-                "controller": {"kind": "modified-smith", "path_prediction": prediction,
+                "controller": {"kind": "modified-smith", **plain, "path_prediction": prediction,
                                "corrector_gain": gain if corrector else 0.0}}
-    raise UsageError(f"unknown controller set-up '{name}': use encoder-pi, vision-pi, smith[+corrector] or "
-                     f"modified-smith/PREDICTION[+corrector], each optionally {CONTINUOUS}, "
+    raise UsageError(f"unknown controller set-up '{name}': use encoder-pi[{TABLE}], vision-pi, smith[+corrector], "
+                     f"modified-smith/PREDICTION[+corrector] or fusion[{TABLE}], each optionally {CONTINUOUS}, "
                      f"with PREDICTION one of {', '.join(PATH_PREDICTIONS)}")
 
 
-def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None):
-    """Run every set-up; returns a list of (name, RunResult, metrics)."""
+def _needs_table(overrides: dict) -> bool:
+    return overrides.get("controller", {}).get("compensation") == TABLE_TO_MEASURE
+
+
+def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None, table_path: Path | None = None):
+    """Run every set-up; returns a list of (name, RunResult, metrics).
+
+    A ``+compensation`` set-up on a scenario without ``controller.compensation`` first
+    runs a calibration pass (``twin calibrate``) and writes its table to ``table_path``
+    (default a temporary folder); ``compare.calibration`` then holds that table.
+    """
+    from ..sim.assembly import load_compensation  # noqa: PLC0415
     from ..sim.loop import simulate  # noqa: PLC0415
     from ..sim.metrics import compute_metrics  # noqa: PLC0415
-    runs = [(name, s.replace(**setup_overrides(name, s))) for name in setups]  # validate all first
+    overrides = [(name, setup_overrides(name, s)) for name in setups]   # names checked before any run
+    if any(_needs_table(o) for _, o in overrides):
+        from .calibrate import calibrate  # noqa: PLC0415
+        table, _, _ = calibrate(s, progress=progress("calibration pass", -1, len(setups)) if progress else None)
+        path = Path(table_path) if table_path else Path(tempfile.mkdtemp(prefix="twin-")) / "compensation.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(path, json.dumps(table.to_dict(), indent=2) + "\n")
+        for _, o in overrides:
+            if _needs_table(o):
+                o["controller"]["compensation"] = str(path)
+    runs = [(name, s.replace(**o)) for name, o in overrides]   # validate all first
+    for _, sc in runs:
+        if sc.controller.compensation:
+            load_compensation(sc.controller.compensation)      # a bad table stops us before any run
     out = []
     for i, (name, sc) in enumerate(runs):
         r = simulate(sc, progress=progress(name, i, len(runs)) if progress else None)
@@ -158,6 +201,9 @@ def plot_compare(rows, path: Path, magnify: float = 200.0) -> None:
     else:
         ax_err.set_ylim(bottom=1e-2)
     ax_err.axvspan(0, r0.scenario.run.warmup_s, color="0.9", label="warm-up")
+    for j, (t0, t1) in enumerate(r0.scenario.sensor.blackouts):
+        if t0 < r0.t_s[-1]:
+            ax_err.axvspan(t0, min(t1, r0.t_s[-1]), color="mistyrose", label="vision lost" if j == 0 else None)
     ax_err.set_title(f"planar error of the true tool point: {r0.scenario.name}")
     ax_err.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3)
     save_figure(fig, path, dpi=120)
@@ -179,15 +225,36 @@ def run_command(args) -> int:
     check_writable(args.rerun, "--rerun", is_dir=False)
 
     def progress(name, i, n):
+        if i < 0:
+            from .calibrate import calibration_scenario  # noqa: PLC0415
+            return cycle_progress(name, calibration_scenario(s).n_cycles)
         return cycle_progress(f"[{i + 1}/{n}] {name}", s.n_cycles)
 
-    rows = compare(s, setups, progress)
+    table_path = out / "compensation.json"
+    calibrated = any(_needs_table(setup_overrides(name, s)) for name in setups)
+    rows = compare(s, setups, progress, table_path)
     out.mkdir(parents=True, exist_ok=True)
+    if calibrated:
+        from ..sim.assembly import load_compensation  # noqa: PLC0415
+        table = load_compensation(str(table_path))
+        print(f"encoder-pi+compensation: the table of a calibration pass, {table_path}")
+        print(f"  squareness {table.squareness_rad * 1e6:.1f} urad (injected {s.machine.squareness_urad:g}), "
+              f"backlash x {table.backlash_m[0] * 1e6:.2f} / y {table.backlash_m[1] * 1e6:.2f} um "
+              f"(injected {s.machine.backlash_um:g}), fit residual {table.calibration['rms_residual_um']:.2f} um RMS")
     print(format_table(rows))
+    per_period = format_per_period(rows)
+    if per_period:
+        print(per_period)
+    loss = vision_loss_summary(rows)
+    if loss:
+        print(loss)
     write_csv(rows, out / "compare.csv")
     atomic_write_text(out / "compare.json", json.dumps({n: m for n, _, m in rows}, indent=2) + "\n")
     plot_compare(rows, out / "compare.png")
-    print(f"wrote {out / 'compare.csv'}, {out / 'compare.png'}")
+    wrote = [out / "compare.csv", out / "compare.png"]
+    if plot_learning(rows, out / "learning.png"):
+        wrote.append(out / "learning.png")
+    print("wrote " + ", ".join(map(str, wrote)))
     if args.rerun:
         from ..sim.recording import write_recording  # noqa: PLC0415 - rerun only when asked for
         best = min(rows[1:] or rows, key=lambda row: row[2]["rms_planar_error_um"])

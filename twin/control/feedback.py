@@ -6,7 +6,12 @@ always has its encoders; an estimator that does not use them ignores it):
 
 - :class:`HeldMeasurement`: the latest valid measurement, held (PI on the encoder, or PI
   on vision with no predictor);
+- :class:`EncoderReading`: the encoder reading of the cycle, whatever the sensor (a
+  calibration pass: vision records while the encoders close the loop);
 - ``twin.control.smith.SmithPredictor``: model output + held or predicted residual.
+
+(``twin.control.fusion.FusionController`` is a controller of its own: PI on the encoders
+corrected by the tool offset it learns from vision.)
 
 Data flows one way: measurements -> estimator -> PI -> voltage -> (estimator's model).
 """
@@ -17,7 +22,7 @@ import numpy as np
 
 from .pi import PILaw
 
-__all__ = ["FeedbackEstimator", "HeldMeasurement", "FeedbackController"]
+__all__ = ["FeedbackEstimator", "HeldMeasurement", "EncoderReading", "FeedbackController"]
 
 
 class FeedbackEstimator:
@@ -47,6 +52,18 @@ class HeldMeasurement(FeedbackEstimator):
         for m in released:
             if m.valid:
                 self.held = m.position_m
+        return self.held
+
+
+class EncoderReading(FeedbackEstimator):
+    """The encoder reading of cycle k itself; what the sensor releases is not fed back."""
+
+    def reset(self, position_m):
+        self.held = np.array(position_m, dtype=float)
+
+    def estimate(self, k, released, encoder_m=None):
+        if encoder_m is not None:
+            self.held = encoder_m
         return self.held
 
 

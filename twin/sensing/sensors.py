@@ -45,6 +45,9 @@ class Sensor:
 
     ``log`` holds one row per measurement: capture cycle, release cycle, measured x, y,
     true x, y at capture (mean over the averaged frames), valid.
+
+    ``blackouts`` (capture-cycle intervals [k0, k1), see :meth:`set_blackouts`): a frame
+    captured inside one is lost (no reading, counted in ``lost_frames``).
     """
 
     kind = "abstract"
@@ -55,6 +58,12 @@ class Sensor:
         self._frames: list[tuple[np.ndarray, bool, np.ndarray]] = []
         self.frames = 0
         self.lost_frames = 0
+        self.blackouts: list[tuple[int, int]] = []
+
+    def set_blackouts(self, intervals_s, control_period_s: float) -> None:
+        """Vision lost while ``t0 <= capture time < t1`` for each ``[t0, t1]`` (s)."""
+        self.blackouts = [(int(np.ceil(t0 / control_period_s - 1e-9)), int(np.ceil(t1 / control_period_s - 1e-9)))
+                          for t0, t1 in intervals_s]
 
     def reset(self) -> None:
         self.schedule.reset()
@@ -71,7 +80,10 @@ class Sensor:
         """Capture if due, and return the measurements released at cycle k."""
         s = self.schedule
         if s.is_capture(k):
-            pos, ok = self.read_frame(k, plant, reference_m)
+            if self.blackouts and any(k0 <= k < k1 for k0, k1 in self.blackouts):
+                pos, ok = np.full(2, np.nan), False
+            else:
+                pos, ok = self.read_frame(k, plant, reference_m)
             self.frames += 1
             self.lost_frames += not ok
             self._frames.append((pos, ok, plant.true_position_m()))

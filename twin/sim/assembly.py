@@ -6,11 +6,13 @@ the assembled parts and never looks at the scenario's kinds.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from ..control import FeedbackController, HeldMeasurement, PILaw
+from ..control import EncoderReading, FeedbackController, HeldMeasurement, PILaw
 from ..errors import UsageError
 from ..lti import EQ_5_1
 from ..scenario import Scenario
@@ -18,14 +20,14 @@ from ..sensing.sensors import EmulatedSensor, EncoderSensor, Sensor
 from ..sensing.timing import MeasurementSchedule
 from ..trajectories import Trajectory, make_trajectory
 
-__all__ = ["Parts", "assemble", "lookahead_cycles"]
+__all__ = ["Parts", "assemble", "lookahead_cycles", "calibration_parts", "load_compensation"]
 
 
 @dataclass
 class Parts:
     plant: object
     sensor: Sensor
-    controller: FeedbackController
+    controller: object         # FeedbackController, or twin.control.fusion.FusionController
     trajectory: Trajectory
     reference: np.ndarray      # (n_cycles + lookahead + 1, 2) m
     model: object = None       # the Smith model, if any
@@ -55,9 +57,12 @@ def build_sensor(s: Scenario, trajectory: Trajectory, plant) -> Sensor:
     schedule = MeasurementSchedule(s.interval, s.delay_cycles, s.sensor.averaging)
     if s.sensor.kind == "emulated":
         noise = None if s.sensor.noise_um < 0 else s.sensor.noise_um * 1e-6
-        return EmulatedSensor(schedule, noise, _rng(s, 1))
-    from ..sensing.camera_sensor import CameraSensor  # noqa: PLC0415 - pulls in rendering
-    return CameraSensor.from_scenario(s, schedule, trajectory, plant, _rng(s, 2))
+        sensor = EmulatedSensor(schedule, noise, _rng(s, 1))
+    else:
+        from ..sensing.camera_sensor import CameraSensor  # noqa: PLC0415 - pulls in rendering
+        sensor = CameraSensor.from_scenario(s, schedule, trajectory, plant, _rng(s, 2))
+    sensor.set_blackouts(s.sensor.blackouts, s.control_period_s)
+    return sensor
 
 
 def build_model(s: Scenario):
@@ -90,11 +95,81 @@ def build_estimator(s: Scenario, reference: np.ndarray):
     return SmithPredictor.from_scenario(s, model, reference), model
 
 
+def load_compensation(path: str):
+    """The compensation table at ``path`` (``controller.compensation``); UsageError if unusable."""
+    from ..control.compensation import CompensationTable  # noqa: PLC0415
+    hint = "(write one with `twin calibrate SCENARIO --out DIR`)"
+    try:
+        data = json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise UsageError(f"controller.compensation = {path!r}: cannot read it ({exc.strerror}) {hint}") from None
+    except ValueError as exc:
+        raise UsageError(f"controller.compensation = {path!r}: not JSON ({exc}) {hint}") from None
+    try:
+        return CompensationTable.from_dict(data)
+    except ValueError as exc:
+        raise UsageError(f"controller.compensation = {path!r}: {exc} {hint}") from None
+
+
+def vision_sigma_m(s: Scenario) -> float:
+    """1-sigma per axis of one vision measurement, as the fusion's filter takes it: the
+    sensor's noise (emulated) or the camera path's measured accuracy, with a 0.1 um floor
+    for what the map cannot hold."""
+    from ..sensing.sensors import camera_accuracy_um  # noqa: PLC0415
+    noise_um = s.sensor.noise_um if s.sensor.kind == "emulated" and s.sensor.noise_um >= 0 else camera_accuracy_um()
+    return float(np.hypot(noise_um, 0.1)) * 1e-6
+
+
+def build_fusion(s: Scenario, reference: np.ndarray):
+    """The fusion controller, or (``compensation`` on the encoder path) the same controller
+    with a fixed table for its map and no live learning."""
+    from ..control.error_map import ErrorMap, knots_over  # noqa: PLC0415
+    from ..control.fusion import FusionController, FusionPrior  # noqa: PLC0415
+    from ..control.reversal import (ReversalCompensation, ReversalLearning, ReversalPlan,  # noqa: PLC0415
+                                    drive_constants)
+    c = s.controller
+    dt = s.control_period_s
+    table = load_compensation(c.compensation) if c.compensation else None
+    live = c.kind == "fusion"
+    if live:
+        h = c.map_spacing_mm * 1e-3
+        error_map = ErrorMap(*(knots_over(float(reference[:, i].min()), float(reference[:, i].max()), h)
+                               for i in (0, 1)))
+    else:
+        error_map = table.error_map()
+    prior = FusionPrior(error_map, table.parameters(error_map) if table is not None else None)
+    if table is not None:
+        prior = prior.scaled(0.1)        # measured once: a tenth of the spread of knowing nothing
+    model = build_model(s)
+    gain, tau, coulomb, delay = drive_constants(model, dt)
+    plan = ReversalPlan(reference, dt, c.traverse_ms * 1e-3)
+    learning = (ReversalLearning(plan, c.reversal_learning_v_per_mm * 1e3)
+                if c.reversal_compensation and c.reversal_learning_v_per_mm > 0 else None)
+    reversal = ReversalCompensation(plan, gain, tau, coulomb, delay,
+                                    5e-6 if c.reversal_compensation else 0.05e-3, learning, c.reversal_compensation)
+    pi = PILaw(c.kc * 1e3, c.ti_s, dt, limit_v=10.0)
+    controller = FusionController(pi, error_map, reversal, reference, dt, prior, vision_sigma_m(s),
+                                  c.drift_um_per_sqrt_s * 1e-6, c.gate_sigma, learn_from_vision=live)
+    return controller, model
+
+
+def calibration_parts(s: Scenario) -> Parts:
+    """A calibration pass: the scenario's vision records every frame while a PI closes the
+    loop on the encoders alone (the machine as it is before any compensation)."""
+    parts = assemble(s.replace(controller={"kind": "pi", "compensation": "", "path_prediction": "zoh",
+                                           "corrector_gain": 0.0}))
+    parts.controller.estimator = EncoderReading()
+    return parts
+
+
 def assemble(s: Scenario) -> Parts:
     trajectory = make_trajectory(s.trajectory, seed=s.run.seed)
     reference = trajectory.sample(s.n_cycles, s.control_period_s, lookahead_cycles(s))
     plant = build_plant(s)
     sensor = build_sensor(s, trajectory, plant)
+    if s.controller.kind == "fusion" or s.controller.compensation:
+        controller, model = build_fusion(s, reference)
+        return Parts(plant, sensor, controller, trajectory, reference, model)
     estimator, model = build_estimator(s, reference)
     pi = PILaw(s.controller.kc * 1e3, s.controller.ti_s, s.control_period_s, limit_v=10.0)
     ff = friction = 0.0

@@ -66,8 +66,37 @@ def compute_metrics(r: RunResult) -> dict:
             "max_measurement_error_um": float(e.max() * 1e6) if e.size else float("nan"),
             "delay_ms": s.sensor.delay_ms,
             "interval_cycles": s.interval,
+            "rejected_frames": int(r.controller_stats.get("rejected_frames", 0)),
         }
+    if r.controller_stats:
+        m["fusion"] = r.controller_stats
+    m["per_period"] = per_period(r)
     return m
+
+
+def reference_period_s(s) -> float | None:
+    """One period of the reference (a revolution of the circle), or None if it has none."""
+    t = s.trajectory
+    if t.kind in ("sine", "circle", "ramp") and t.frequency_hz > 0:
+        return 1.0 / t.frequency_hz
+    return None
+
+
+def per_period(r: RunResult) -> list[dict] | None:
+    """True planar error RMS and max in each period of the reference from t = 0, warm-up
+    included (the learning curve: a learning controller improves from one to the next)."""
+    period = reference_period_s(r.scenario)
+    if period is None or not r.n:
+        return None
+    planar = np.linalg.norm(r.reference_m - r.true_m, axis=1)
+    index = np.floor(r.t_s / period + 1e-9).astype(int)
+    out = []
+    for i in range(int(index[-1]) + 1):
+        e = planar[index == i]
+        if e.size:
+            out.append({"period": i + 1, "t0_s": i * period, "t1_s": min((i + 1) * period, r.n * r.scenario.control_period_s),
+                        "rms_planar_error_um": _rms(e) * 1e6, "max_planar_error_um": float(e.max() * 1e6)})
+    return out
 
 
 def write_outputs(r: RunResult, out_dir: Path, metrics: dict | None = None) -> dict:
@@ -105,6 +134,13 @@ def format_summary(m: dict) -> str:
         v = m["vision"]
         lines.append(f"  vision: {v['measurements']} measurements, {v['lost_frames']} lost frames, "
                      f"measurement error RMS {v['rms_measurement_error_um']:.2f} um, max {v['max_measurement_error_um']:.2f} um")
+    if m.get("fusion"):
+        f = m["fusion"]
+        lost = f["backlash_um"]
+        lines.append(f"  fusion: {f['accepted_frames']} frames taken, {f['rejected_frames']} rejected by the gate, "
+                     f"{f['lost_frames']} lost; lost motion learned x {lost['x']:.2f} um, y {lost['y']:.2f} um"
+                     if f["learns_from_vision"] else
+                     f"  compensation table: lost motion x {lost['x']:.2f} um, y {lost['y']:.2f} um (no live learning)")
     if "coupling_violation_rms_um" in m:
         worst = max(m["coupling_violation_rms_um"].values())
         lines.append(f"  worst coupling violation   {worst:10.4f} um RMS")

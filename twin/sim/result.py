@@ -32,6 +32,7 @@ class RunResult:
     wall_time_s: float
     interrupted: bool = False
     sensor_stats: dict = field(default_factory=dict)
+    controller_stats: dict = field(default_factory=dict)   # what a learning controller counted (fusion)
     model: object = None
     metrics: dict | None = None       # compute_metrics(), when the caller asked for it (twin.run)
 

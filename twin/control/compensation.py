@@ -1,0 +1,166 @@
+"""A compensation table, the way a CNC holds one: pitch per axis, squareness, straightness, backlash.
+
+``twin calibrate`` measures it once with vision; ``controller.compensation = "PATH"``
+applies it to the encoder path (or starts the fusion's map from it).  It is the error map
+of :mod:`~twin.control.error_map` in a machine builder's terms::
+
+    delta_x(x, y, d) = pitch_x(x) + straightness_x(y) - S y - (b_x / 2) d_x
+    delta_y(x, y, d) = pitch_y(y) + straightness_y(x)        - (b_y / 2) d_y
+
+pitch tables hold the offset at home (the tool is not at the encoder's zero when the
+screw has grown), S is the squareness (the Y guideway tilted towards -X, the sign of
+``machine.squareness_urad``), straightness tables are zero at home and carry no linear
+part (that is the squareness), b the lost motion per axis (full width of the play).
+
+The JSON file (``compensation.json``), units in the key names::
+
+    {"format": "twin-compensation/1",
+     "knots": {"x": {"start_mm", "spacing_mm", "count"}, "y": {...}},
+     "pitch_um": {"x": [...], "y": [...]},            one value per knot of the axis itself
+     "straightness_um": {"x": [...], "y": [...]},     x against the y knots, y against the x knots
+     "squareness_urad": S, "backlash_um": {"x": b_x, "y": b_y},
+     "calibration": {...}}                            how it was measured (informative)
+
+:func:`fit_error_map` is the measurement: every vision frame of a pass paired with the
+encoder reading of its capture cycle, one Bayesian least-squares fit per axis with the
+fusion's own prior (so the table and the fusion learn the same model, once or live).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .error_map import ErrorMap, Knots
+from .reversal import Play
+
+__all__ = ["CompensationTable", "fit_error_map", "FORMAT"]
+
+FORMAT = "twin-compensation/1"
+
+
+@dataclass
+class CompensationTable:
+    """Pitch, straightness, squareness and backlash (module doc), SI units."""
+
+    knots: tuple[Knots, Knots]
+    pitch_m: tuple[np.ndarray, np.ndarray]
+    straightness_m: tuple[np.ndarray, np.ndarray]
+    squareness_rad: float
+    backlash_m: tuple[float, float]
+    calibration: dict = field(default_factory=dict)
+
+    # -- as an error map ----------------------------------------------------------------
+
+    def error_map(self) -> ErrorMap:
+        """The error map on this table's own knots."""
+        return ErrorMap(*self.knots)
+
+    def parameters(self, error_map: ErrorMap | None = None) -> np.ndarray:
+        """(2, n) map parameters equal to this table on ``error_map``'s knots (default its own)."""
+        em = error_map or self.error_map()
+        out = np.zeros((2, em.n_params))
+        for axis in (0, 1):
+            own, other = em.knots[axis].positions_m, em.knots[1 - axis].positions_m
+            pitch = self.knots[axis].interpolate(self.pitch_m[axis], own)
+            cross = self.knots[1 - axis].interpolate(self.straightness_m[axis], other)
+            if axis == 0:
+                cross = cross - self.squareness_rad * other
+            out[axis] = em.parameters_from_tables(axis, 0.0, 0.0, pitch, cross, self.backlash_m[axis])
+        return out
+
+    @classmethod
+    def from_parameters(cls, error_map: ErrorMap, theta: np.ndarray, calibration: dict | None = None) -> "CompensationTable":
+        """The table of a fitted map (its offset and scale folded into the pitch tables,
+        the linear part of x's cross table taken out as the squareness)."""
+        pitch, straight = [], []
+        squareness = 0.0
+        for axis in (0, 1):
+            p, c = error_map.tables(axis, theta[axis])
+            q_own = error_map.knots[axis].positions_m
+            pitch.append(p + theta[axis][ErrorMap.OFFSET] + theta[axis][ErrorMap.SCALE] * q_own)
+            if axis == 0:
+                q_other = error_map.knots[1].positions_m
+                squareness = -float(np.polyfit(q_other, c, 1)[0])
+                c = c + squareness * q_other
+                c = c - c[error_map.knots[1].home]
+            straight.append(c)
+        backlash = tuple(max(0.0, float(theta[a][error_map.lost_motion_index])) for a in (0, 1))
+        return cls(error_map.knots, tuple(pitch), tuple(straight), squareness, backlash, dict(calibration or {}))
+
+    def delta_m(self, q_m, d=(0.0, 0.0)) -> np.ndarray:
+        """delta per axis at encoder position q and play state d."""
+        q = np.asarray(q_m, dtype=float)
+        kx, ky = self.knots
+        dx = (kx.interpolate(self.pitch_m[0], q[0]) + ky.interpolate(self.straightness_m[0], q[1])
+              - self.squareness_rad * q[1] - 0.5 * self.backlash_m[0] * d[0])
+        dy = (ky.interpolate(self.pitch_m[1], q[1]) + kx.interpolate(self.straightness_m[1], q[0])
+              - 0.5 * self.backlash_m[1] * d[1])
+        return np.array([dx, dy])
+
+    # -- the file -----------------------------------------------------------------------
+
+    def to_dict(self) -> dict:
+        def um(v):
+            return [round(float(x) * 1e6, 4) for x in v]
+        return {"format": FORMAT,
+                "knots": {"x": self.knots[0].to_dict(), "y": self.knots[1].to_dict()},
+                "pitch_um": {"x": um(self.pitch_m[0]), "y": um(self.pitch_m[1])},
+                "straightness_um": {"x": um(self.straightness_m[0]), "y": um(self.straightness_m[1])},
+                "squareness_urad": round(self.squareness_rad * 1e6, 4),
+                "backlash_um": {"x": round(self.backlash_m[0] * 1e6, 4), "y": round(self.backlash_m[1] * 1e6, 4)},
+                "calibration": self.calibration}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "CompensationTable":
+        """Raises ValueError (naming what is wrong) on anything but a valid table."""
+        if not isinstance(d, dict) or d.get("format") != FORMAT:
+            raise ValueError(f"not a compensation table (expected \"format\": \"{FORMAT}\")")
+        try:
+            knots = (Knots.from_dict(d["knots"]["x"]), Knots.from_dict(d["knots"]["y"]))
+            pitch = tuple(np.asarray(d["pitch_um"][a], dtype=float) * 1e-6 for a in "xy")
+            straight = tuple(np.asarray(d["straightness_um"][a], dtype=float) * 1e-6 for a in "xy")
+            table = cls(knots, pitch, straight, float(d["squareness_urad"]) * 1e-6,
+                        tuple(float(d["backlash_um"][a]) * 1e-6 for a in "xy"), dict(d.get("calibration", {})))
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"missing or malformed entry {exc}") from None
+        for axis, name in ((0, "x"), (1, "y")):
+            if len(pitch[axis]) != knots[axis].count or len(straight[axis]) != knots[1 - axis].count:
+                raise ValueError(f"table lengths of {name} do not match the knots")
+        values = np.concatenate([*pitch, *straight, [table.squareness_rad, *table.backlash_m]])
+        if not np.all(np.isfinite(values)) or min(table.backlash_m) < 0:
+            raise ValueError("non-finite value or negative backlash")
+        return table
+
+
+def fit_error_map(error_map: ErrorMap, encoder_m: np.ndarray, capture_cycles: np.ndarray, measured_m: np.ndarray,
+                  prior_mean: np.ndarray, prior_covariance: list, sigma_m: float, iterations: int = 6) -> np.ndarray:
+    """Fit the map's parameters to one pass: delta(c) = measured(c) - encoder(c) at every frame.
+
+    The play state at each capture comes from the encoder history through the play
+    operator, which needs the backlash being fitted: a fixed point, reached in a few
+    rounds from a small play.  Offset and scale are fitted (the pass's thermal state);
+    each axis is a Bayesian least squares with the given prior.
+
+    Returns
+    -------
+    ndarray (2, n)
+    """
+    enc = np.asarray(encoder_m, dtype=float)
+    caps = np.asarray(capture_cycles, dtype=int)
+    z = np.asarray(measured_m, dtype=float) - enc[caps]
+    backlash = np.array([1e-6, 1e-6])
+    theta = np.array(prior_mean, dtype=float)
+    for _ in range(iterations):
+        play = Play(2)
+        play.reset(enc[0])
+        d = np.array([play.update(q, backlash) for q in enc])
+        for axis in (0, 1):
+            h = np.array([error_map.regressor(axis, enc[c], d[c, axis]) for c in caps])
+            p0_inv = np.linalg.inv(prior_covariance[axis])
+            a = p0_inv + h.T @ h / sigma_m ** 2
+            b = p0_inv @ prior_mean[axis] + h.T @ z[:, axis] / sigma_m ** 2
+            theta[axis] = np.linalg.solve(a, b)
+        backlash = np.maximum(theta[:, error_map.lost_motion_index], 1e-6)
+    return theta

@@ -1,0 +1,277 @@
+"""Fusion: the encoders for speed, the late vision for truth.
+
+The encoders are fast, smooth and relative; the display is slow, late and absolute.  Their
+difference, the tool offset delta = (true tool point) - (encoder + nominal kinematics), is
+what the machine's error map and lost motion make it: a function of position and
+direction, slowly drifting with temperature (:mod:`~twin.control.error_map`).  The fusion
+controller closes its PI on the encoders every cycle, corrected by an estimate of delta::
+
+    y_hat(k) = q(k) + delta_map(q(k)) - (b/2) D(k)       q: encoder reading of cycle k
+
+where delta_map is the learned map (offset, thermal scale, pitch and cross tables) and
+-(b/2) D(k) the lost motion along the *planned* play state (so the screw is driven
+through the play at each reversal: :mod:`~twin.control.reversal`).
+
+**Learning delta from late vision.**  A vision measurement captured at cycle c gives
+delta(c) = y_vision(c) - q(c) exactly against the encoder reading *of that cycle*, however
+late it arrives: the controller keeps the encoder history, and the play state the
+encoders imply (where the carriage sits in the play), for every cycle.  Each such
+delta(c) is a measurement of the map's parameters with the regressor h(q(c), d(c));
+:class:`~twin.control.kalman.CaptureTimeKalman` fuses them on the capture timeline
+(exact for this problem; its module doc argues why), one filter per axis, with a
+random walk on the offset and thermal scale (the drift) and an innovation gate.  A frame
+lost by the sensor, or one the gate rejects on either axis, is counted
+(:attr:`FusionController.lost_frames`, :attr:`FusionController.rejected_frames`) and
+changes nothing: without vision the controller runs on encoder + last map.
+
+With ``learn_from_vision = False`` and a prior from a compensation table it is the encoder
+path with a CNC's pitch, cross and backlash compensation applied
+(``controller.compensation``): the same mechanism, measured once instead of live.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .error_map import ErrorMap
+from .kalman import CaptureTimeKalman
+from .pi import PILaw
+from .reversal import Play, ReversalCompensation
+
+__all__ = ["FusionController", "FusionPrior"]
+
+
+class FusionPrior:
+    """Mean and covariance of the map's parameters before any vision, per axis.
+
+    The tables get a **smoothness prior**: each table is a random walk out from home, its
+    slope between neighbouring knots within ``slope_sigma`` (a pitch or squareness error
+    of a few hundred ppm or urad is usual; 2000 is generous).  Knots far from home may be
+    far off, neighbours not: so a few samples near one knot cannot throw a distant knot
+    about, and the map learned where the axes have been extends smoothly beyond.
+
+    Parameters
+    ----------
+    error_map : ErrorMap
+    mean : ndarray (2, n), optional
+        Default zero (nothing known); from a compensation table, what it measured.
+    offset_sigma_m : float
+        Prior spread of the offset at home.
+    scale_sigma : float
+        Of the thermal scale (dimensionless).
+    slope_sigma : float
+        Of each table's slope between knots (dimensionless).
+    lost_motion_sigma_m : float
+        Of the lost motion.
+    """
+
+    def __init__(self, error_map: ErrorMap, mean: np.ndarray | None = None, offset_sigma_m: float = 50e-6,
+                 scale_sigma: float = 1e-4, slope_sigma: float = 2e-3, lost_motion_sigma_m: float = 50e-6):
+        n = error_map.n_params
+        self.mean = np.zeros((2, n)) if mean is None else np.asarray(mean, dtype=float).reshape(2, n)
+        self.covariance = []
+        for axis in (0, 1):
+            p = np.zeros((n, n))
+            p[error_map.OFFSET, error_map.OFFSET] = offset_sigma_m ** 2
+            p[error_map.SCALE, error_map.SCALE] = scale_sigma ** 2
+            p[error_map.lost_motion_index, error_map.lost_motion_index] = lost_motion_sigma_m ** 2
+            for sl, knots in zip(error_map.slices(axis), (error_map.knots[axis], error_map.knots[1 - axis])):
+                p[sl, sl] = _random_walk_from_home(knots, slope_sigma)
+            self.covariance.append(p)
+
+    def scaled(self, factor: float) -> "FusionPrior":
+        """The same mean with every spread times ``factor`` (a table measured once: trusted more)."""
+        out = object.__new__(FusionPrior)
+        out.mean = self.mean.copy()
+        out.covariance = [c * factor ** 2 for c in self.covariance]
+        return out
+
+
+def _random_walk_from_home(knots, slope_sigma: float) -> np.ndarray:
+    """Covariance of a table that is zero at home and walks out with slope ~ N(0, slope_sigma^2)
+    per knot spacing, on either side independently (home knot left out)."""
+    steps = np.delete(np.arange(knots.count) - knots.home, knots.home)
+    same_side = np.sign(steps)[:, None] == np.sign(steps)[None, :]
+    return (slope_sigma * knots.spacing_m) ** 2 * np.where(same_side, np.minimum(np.abs(steps)[:, None],
+                                                                               np.abs(steps)[None, :]), 0)
+
+
+class FusionController:
+    """PI on the encoders + the learned tool offset, with reversal compensation.
+
+    Has :class:`~twin.control.feedback.FeedbackController`'s interface (``reset``,
+    ``update(k, released, encoder_m) -> (u, y_hat)``).
+
+    Parameters
+    ----------
+    pi : PILaw
+    error_map : ErrorMap
+    reversal : ReversalCompensation
+    reference : ndarray (n, 2)
+        The a priori reference at every cycle.
+    dt : float
+    prior : FusionPrior
+    measurement_sigma_m : float
+        1-sigma of one vision measurement per axis (R of the filter).
+    drift_m_per_sqrt_s : float
+        Random-walk intensity of the offset (thermal drift); the scale gets
+        ``drift / 0.05 m`` (the same drift at 50 mm from home), the tables a hundredth.
+    gate_sigma : float
+        Innovation gate: a frame whose innovation on either axis is beyond this many
+        standard deviations is rejected ...
+    max_rejected_in_a_row : int
+        ... unless this many frames in a row were: then the model is what is wrong, and
+        the frame is taken with the offset's uncertainty raised to match it.
+    learn_from_vision : bool
+        False: the map stays at the prior (a fixed compensation table).
+    """
+
+    def __init__(self, pi: PILaw, error_map: ErrorMap, reversal: ReversalCompensation, reference: np.ndarray,
+                 dt: float, prior: FusionPrior, measurement_sigma_m: float = 0.3e-6,
+                 drift_m_per_sqrt_s: float = 0.05e-6, gate_sigma: float = 5.0, max_rejected_in_a_row: int = 3,
+                 learn_from_vision: bool = True):
+        self.pi = pi
+        self.map = error_map
+        self.reversal = reversal
+        self.reference = np.asarray(reference, dtype=float)
+        self._ref = self.reference.tolist()
+        self.dt = float(dt)
+        self.prior = prior
+        self.r = float(measurement_sigma_m) ** 2
+        self.learn = bool(learn_from_vision)
+        self.max_rejected_in_a_row = int(max_rejected_in_a_row)
+        n = error_map.n_params
+        q = np.full(n, (0.01 * drift_m_per_sqrt_s) ** 2)
+        q[error_map.OFFSET] = drift_m_per_sqrt_s ** 2
+        q[error_map.SCALE] = (drift_m_per_sqrt_s / 0.05) ** 2
+        q[error_map.lost_motion_index] = 0.0
+        self.filters = [CaptureTimeKalman(prior.mean[i], prior.covariance[i], q, dt, gate_sigma)
+                        for i in (0, 1)]
+        self.play = Play(2)
+        n_hist = len(self.reference)
+        self._q_hist = np.full((n_hist, 2), np.nan)      # encoder reading of every cycle
+        self._d_hist = np.full((n_hist, 2), np.nan)      # play state of every cycle
+        self.reset(np.zeros(2))
+
+    # -- the controller interface ------------------------------------------------------
+
+    def reset(self, position_m) -> None:
+        self.pi.reset()
+        for f in self.filters:
+            f.reset()
+        self._q_hist[:] = np.nan
+        self._d_hist[:] = np.nan
+        self._play_started = False
+        self.lost_frames = 0
+        self.rejected_frames = 0
+        self.accepted_frames = 0
+        self._rejected_in_a_row = 0
+        self._tables_from_state()
+        self.reversal.reset()
+        self.delta_m = np.zeros(2)
+
+    def update(self, k: int, released: list, encoder_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(voltage, feedback estimate) for cycle k."""
+        if encoder_m is None:
+            raise ValueError("the fusion controller needs the encoder reading of every cycle")
+        q = [float(encoder_m[0]), float(encoder_m[1])]
+        if not self._play_started:
+            self.play.reset(q)
+            self._play_started = True
+        d = self.play.update(q, self._backlash)
+        if k < len(self._q_hist):
+            self._q_hist[k] = q
+            self._d_hist[k] = d
+        if released and self.learn:
+            self._measure(released)
+        lost = self.reversal.lost_motion_m(k, d)
+        mapped = [q[i] + self._map_value(i, q) for i in (0, 1)]
+        y_hat = [mapped[i] + lost[i] for i in (0, 1)]
+        r = self._ref[min(k, len(self._ref) - 1)]
+        u = self.pi.update([r[0] - y_hat[0], r[1] - y_hat[1]], self.reversal.feedforward_v(k))
+        # what the reversal learning corrects: the tool's error as encoders + map + play
+        # model see it (inside the play a late nut costs the tool nothing)
+        self.reversal.record(k, [r[i] - mapped[i] + 0.5 * self._backlash[i] * d[i] for i in (0, 1)])
+        return u, np.array(y_hat)
+
+    # -- learning ------------------------------------------------------------------------
+
+    def _measure(self, released: list) -> None:
+        changed = False
+        for m in released:
+            if not m.valid:
+                self.lost_frames += 1
+                continue
+            c = int(m.capture_cycle)
+            if not 0 <= c < len(self._q_hist) or not np.isfinite(self._q_hist[c, 0]):
+                continue
+            qc, dc = self._q_hist[c], self._d_hist[c]
+            hs, nus, ss = [], [], []
+            for i, f in enumerate(self.filters):
+                f.predict_to(c)
+                h = self.map.regressor(i, qc, dc[i])
+                nu, s = f.innovation(float(m.position_m[i] - qc[i]), h, self.r)
+                hs.append(h)
+                nus.append(nu)
+                ss.append(s)
+            if any(nu * nu > f.gate ** 2 * s for nu, s, f in zip(nus, ss, self.filters)):
+                self._rejected_in_a_row += 1
+                if self._rejected_in_a_row <= self.max_rejected_in_a_row:
+                    self.rejected_frames += 1
+                    continue
+                # frame after frame disagrees: the model is what is wrong (a jump in the
+                # machine, a start in an unknown state), so let the offset re-learn
+                for i, f in enumerate(self.filters):
+                    grow = nus[i] ** 2 - ss[i]
+                    if grow > 0:
+                        f.p[self.map.OFFSET, self.map.OFFSET] += grow
+                        nus[i], ss[i] = f.innovation(float(m.position_m[i] - qc[i]), hs[i], self.r)
+            self._rejected_in_a_row = 0
+            for f, h, nu, s in zip(self.filters, hs, nus, ss):
+                f.correct(nu, s, h, self.r)
+                f.keep_nonnegative(self.map.lost_motion_index)
+            self.accepted_frames += 1
+            changed = True
+        if changed:
+            self._tables_from_state()
+
+    def _tables_from_state(self) -> None:
+        """Cache the map as plain tables (the hot loop evaluates it every cycle)."""
+        self._tables = []
+        for i, f in enumerate(self.filters):
+            pitch, cross = self.map.tables(i, f.x)
+            self._tables.append((float(f.x[self.map.OFFSET]), float(f.x[self.map.SCALE]), pitch.tolist(), cross.tolist()))
+        self._backlash = [max(0.0, float(f.x[self.map.lost_motion_index])) for f in self.filters]
+        self.reversal.set_backlash(self._backlash)
+
+    def _map_value(self, axis: int, q: list[float]) -> float:
+        offset, scale, pitch, cross = self._tables[axis]
+        own, other = self.map.knots[axis], self.map.knots[1 - axis]
+        i, w = own.interval(q[axis])
+        j, v = other.interval(q[1 - axis])
+        return (offset + scale * q[axis] + pitch[i] + w * (pitch[i + 1] - pitch[i])
+                + cross[j] + v * (cross[j + 1] - cross[j]))
+
+    # -- what it has learned -------------------------------------------------------------
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """(2, n) current parameter estimates (m; the scale dimensionless)."""
+        return np.array([f.x for f in self.filters])
+
+    @property
+    def backlash_m(self) -> list[float]:
+        return list(self._backlash)
+
+    def delta_at(self, q_m, d) -> np.ndarray:
+        """The learned delta at encoder position q and play state d (per axis)."""
+        q = [float(v) for v in q_m]
+        return np.array([self._map_value(i, q) - 0.5 * self._backlash[i] * d[i] for i in (0, 1)])
+
+    @property
+    def stats(self) -> dict:
+        """What metrics.json reports: frames taken, rejected by the gate and lost; the
+        lost motion learned (the compensated encoder path takes no frames)."""
+        return {"learns_from_vision": self.learn, "accepted_frames": self.accepted_frames,
+                "rejected_frames": self.rejected_frames, "lost_frames": self.lost_frames,
+                "backlash_um": {"x": self._backlash[0] * 1e6, "y": self._backlash[1] * 1e6}}
