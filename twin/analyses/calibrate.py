@@ -68,7 +68,7 @@ def calibrate(s: Scenario, progress=None, duration_s: float | None = None):
     prior = FusionPrior(error_map)
     sigma = vision_sigma_m(sc)
     theta = fit_error_map(error_map, r.encoder_m, caps, measured, prior.mean, prior.covariance, sigma)
-    table = CompensationTable.from_parameters(error_map, theta)
+    table = CompensationTable.from_parameters(error_map, theta, visited_m=r.encoder_m[caps])
     delta_measured = measured - r.encoder_m[caps]
     delta_table = _table_delta(table, r.encoder_m, caps)
     residual = np.linalg.norm(delta_measured - delta_table, axis=1)

@@ -71,9 +71,13 @@ class CompensationTable:
         return out
 
     @classmethod
-    def from_parameters(cls, error_map: ErrorMap, theta: np.ndarray, calibration: dict | None = None) -> "CompensationTable":
+    def from_parameters(cls, error_map: ErrorMap, theta: np.ndarray, calibration: dict | None = None,
+                        visited_m: np.ndarray | None = None) -> "CompensationTable":
         """The table of a fitted map (its offset and scale folded into the pitch tables,
-        the linear part of x's cross table taken out as the squareness)."""
+        the linear part of x's cross table taken out as the squareness).
+
+        ``visited_m`` (positions the fit's data came from) weights that linear part by how
+        much data each knot had: a knot the pass never reached holds only the prior."""
         pitch, straight = [], []
         squareness = 0.0
         for axis in (0, 1):
@@ -81,8 +85,11 @@ class CompensationTable:
             q_own = error_map.knots[axis].positions_m
             pitch.append(p + theta[axis][ErrorMap.OFFSET] + theta[axis][ErrorMap.SCALE] * q_own)
             if axis == 0:
-                q_other = error_map.knots[1].positions_m
-                squareness = -float(np.polyfit(q_other, c, 1)[0])
+                ky = error_map.knots[1]
+                q_other = ky.positions_m
+                support = (np.ones(ky.count) if visited_m is None
+                           else np.sum([ky.hats(q) for q in np.asarray(visited_m)[:, 1]], axis=0))
+                squareness = -float(np.polyfit(q_other, c, 1, w=np.sqrt(support))[0])
                 c = c + squareness * q_other
                 c = c - c[error_map.knots[1].home]
             straight.append(c)

@@ -140,6 +140,8 @@ class FusionController:
         self.r = float(measurement_sigma_m) ** 2
         self.learn = bool(learn_from_vision)
         self.max_rejected_in_a_row = int(max_rejected_in_a_row)
+        #: the reversal learning learns from a pass only while the lost motion is known this well (3 sigma)
+        self.trusted_lost_motion_m = 2e-6
         n = error_map.n_params
         q = np.full(n, (0.01 * drift_m_per_sqrt_s) ** 2)
         q[error_map.OFFSET] = drift_m_per_sqrt_s ** 2
@@ -148,9 +150,11 @@ class FusionController:
         self.filters = [CaptureTimeKalman(prior.mean[i], prior.covariance[i], q, dt, gate_sigma)
                         for i in (0, 1)]
         self.play = Play(2)
+        self.engaged = Play(2)          # the play operator with the widest play the filter allows
         n_hist = len(self.reference)
         self._q_hist = np.full((n_hist, 2), np.nan)      # encoder reading of every cycle
         self._d_hist = np.full((n_hist, 2), np.nan)      # play state of every cycle
+        self._u_hist = np.full((n_hist, 2), np.nan)      # variance of delta from not knowing it
         self.reset(np.zeros(2))
 
     # -- the controller interface ------------------------------------------------------
@@ -161,6 +165,7 @@ class FusionController:
             f.reset()
         self._q_hist[:] = np.nan
         self._d_hist[:] = np.nan
+        self._u_hist[:] = np.nan
         self._play_started = False
         self.lost_frames = 0
         self.rejected_frames = 0
@@ -177,11 +182,18 @@ class FusionController:
         q = [float(encoder_m[0]), float(encoder_m[1])]
         if not self._play_started:
             self.play.reset(q)
+            self.engaged.reset(q)
             self._play_started = True
         d = self.play.update(q, self._backlash)
+        # where the carriage sits in the play is certain only once the nut has crossed the
+        # widest play the filter allows (3 sigma above its estimate) since the start or the
+        # last turn; until then a frame says less about the map than its noise suggests
+        wide = self._backlash_upper
+        d_wide = self.engaged.update(q, wide)
         if k < len(self._q_hist):
             self._q_hist[k] = q
             self._d_hist[k] = d
+            self._u_hist[k] = [(0.5 * w * (1.0 - abs(e))) ** 2 for w, e in zip(wide, d_wide)]
         if released and self.learn:
             self._measure(released)
         lost = self.reversal.lost_motion_m(k, d)
@@ -191,7 +203,8 @@ class FusionController:
         u = self.pi.update([r[0] - y_hat[0], r[1] - y_hat[1]], self.reversal.feedforward_v(k))
         # what the reversal learning corrects: the tool's error as encoders + map + play
         # model see it (inside the play a late nut costs the tool nothing)
-        self.reversal.record(k, [r[i] - mapped[i] + 0.5 * self._backlash[i] * d[i] for i in (0, 1)])
+        self.reversal.record(k, [r[i] - mapped[i] + 0.5 * self._backlash[i] * d[i] for i in (0, 1)],
+                             [w - b < self.trusted_lost_motion_m for w, b in zip(wide, self._backlash)])
         return u, np.array(y_hat)
 
     # -- learning ------------------------------------------------------------------------
@@ -205,12 +218,13 @@ class FusionController:
             c = int(m.capture_cycle)
             if not 0 <= c < len(self._q_hist) or not np.isfinite(self._q_hist[c, 0]):
                 continue
-            qc, dc = self._q_hist[c], self._d_hist[c]
-            hs, nus, ss = [], [], []
+            qc, dc, uc = self._q_hist[c], self._d_hist[c], self._u_hist[c]
+            hs, nus, ss, rs = [], [], [], []
             for i, f in enumerate(self.filters):
                 f.predict_to(c)
                 h = self.map.regressor(i, qc, dc[i])
-                nu, s = f.innovation(float(m.position_m[i] - qc[i]), h, self.r)
+                rs.append(self.r + float(uc[i]))
+                nu, s = f.innovation(float(m.position_m[i] - qc[i]), h, rs[i])
                 hs.append(h)
                 nus.append(nu)
                 ss.append(s)
@@ -225,10 +239,10 @@ class FusionController:
                     grow = nus[i] ** 2 - ss[i]
                     if grow > 0:
                         f.p[self.map.OFFSET, self.map.OFFSET] += grow
-                        nus[i], ss[i] = f.innovation(float(m.position_m[i] - qc[i]), hs[i], self.r)
+                        nus[i], ss[i] = f.innovation(float(m.position_m[i] - qc[i]), hs[i], rs[i])
             self._rejected_in_a_row = 0
-            for f, h, nu, s in zip(self.filters, hs, nus, ss):
-                f.correct(nu, s, h, self.r)
+            for f, h, nu, s, r in zip(self.filters, hs, nus, ss, rs):
+                f.correct(nu, s, h, r)
                 f.keep_nonnegative(self.map.lost_motion_index)
             self.accepted_frames += 1
             changed = True
@@ -241,7 +255,9 @@ class FusionController:
         for i, f in enumerate(self.filters):
             pitch, cross = self.map.tables(i, f.x)
             self._tables.append((float(f.x[self.map.OFFSET]), float(f.x[self.map.SCALE]), pitch.tolist(), cross.tolist()))
-        self._backlash = [max(0.0, float(f.x[self.map.lost_motion_index])) for f in self.filters]
+        j = self.map.lost_motion_index
+        self._backlash = [max(0.0, float(f.x[j])) for f in self.filters]
+        self._backlash_upper = [b + 3.0 * float(np.sqrt(f.p[j, j])) for b, f in zip(self._backlash, self.filters)]
         self.reversal.set_backlash(self._backlash)
 
     def _map_value(self, axis: int, q: list[float]) -> float:

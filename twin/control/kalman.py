@@ -28,7 +28,7 @@ An **innovation gate** rejects a measurement whose normalised innovation exceeds
 Examples
 --------
 >>> import numpy as np
->>> kf = CaptureTimeKalman(np.zeros(1), np.eye(1), q_per_s=np.zeros(1), dt=0.002)
+>>> kf = CaptureTimeKalman(np.zeros(1), np.eye(1), q_per_s=np.zeros(1), dt=0.002, gate_sigma=5.0)
 >>> for c in range(0, 500, 50):
 ...     _ = kf.update(c, 2.0, np.ones(1), r=0.01)
 >>> round(float(kf.x[0]), 3), kf.accepted, kf.rejected

@@ -200,7 +200,9 @@ class ReversalLearning:
                 self._ends[i][hi - 1] = (lo, 0 if new > 0 else 1)
         self.profiles = np.zeros((n_axes, 2, self.length))     # V, [axis, direction, tau]
         self.passes = np.zeros((n_axes, 2), dtype=int)
+        self.skipped = np.zeros(n_axes, dtype=int)
         self._error = np.zeros((n_axes, self.length))
+        self._clean = [True] * n_axes
 
     def reset(self) -> None:
         """Keep what was learned (a new run on the same machine starts from it)."""
@@ -210,16 +212,26 @@ class ReversalLearning:
         w = self._window[k, axis] if k < len(self._window) else -1
         return float(self.profiles[axis, w, self._tau[k, axis]]) if w >= 0 else 0.0
 
-    def record(self, k: int, error_m) -> None:
-        """Feedback error of cycle k; learns when a window ends."""
+    def record(self, k: int, error_m, trusted=None) -> None:
+        """Error of cycle k; learns when a window ends, unless some cycle of it was not
+        ``trusted`` (per axis: the pass ran on a compensation still being learned, and what
+        went wrong then will not repeat)."""
         if self.gain == 0.0 or k >= len(self._window):
             return
         for i in range(len(error_m)):
             if self._window[k, i] >= 0:
-                self._error[i, self._tau[k, i]] = error_m[i]
+                tau = self._tau[k, i]
+                if tau == 0:
+                    self._clean[i] = True
+                self._error[i, tau] = error_m[i]
+                if trusted is not None and not trusted[i]:
+                    self._clean[i] = False
             end = self._ends[i].get(k)
             if end is not None:
-                self._learn(i, end[1])
+                if self._clean[i]:
+                    self._learn(i, end[1])
+                else:
+                    self.skipped[i] += 1
 
     def _learn(self, axis: int, direction: int) -> None:
         e = self._error[axis]
@@ -322,6 +334,7 @@ class ReversalCompensation:
             out.append(u)
         return out
 
-    def record(self, k: int, error_m) -> None:
+    def record(self, k: int, error_m, trusted=None) -> None:
+        """The tool's error at cycle k, for the learning (see :meth:`ReversalLearning.record`)."""
         if self.learning is not None:
-            self.learning.record(k, error_m)
+            self.learning.record(k, error_m, trusted)
