@@ -38,7 +38,7 @@ __all__ = ["setup_overrides", "compare", "format_table", "plot_compare", "DEFAUL
            "add_arguments", "run_command"]
 
 DEFAULT_SETUPS = ("encoder-pi", "encoder-pi+compensation", "vision-pi", "smith", "smith+corrector",
-                  "modified-smith/foh+corrector", "modified-smith/interp2+corrector", "fusion")
+                  "modified-smith/foh+corrector", "modified-smith/interp2+corrector", "fusion", "fusion+compensation")
 
 
 CONTINUOUS = "@continuous"

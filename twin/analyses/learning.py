@@ -25,11 +25,11 @@ def format_per_period(rows) -> str | None:
         return None
     word = "revolution" if rows[0][1].scenario.trajectory.kind == "circle" else "period"
     head = f"{'per ' + word + ': RMS / max um':48s}" + "".join(
-        f"{f'{i + 1} ({p0:g}-{p1:g} s)':>18s}" for i, (p0, p1) in enumerate(
+        f"{f'{i + 1} ({p0:g}-{p1:g} s)':>20s}" for i, (p0, p1) in enumerate(
             (q['t0_s'], q['t1_s']) for q in max(periods, key=len)))
     lines = [head]
     for (name, _, _), per in zip(rows, periods):
-        cells = "".join(f"{q['rms_planar_error_um']:>9.2f} /{q['max_planar_error_um']:>7.2f}" for q in per)
+        cells = "".join(f"{_num(q['rms_planar_error_um']):>10s} /{_num(q['max_planar_error_um']):>8s}" for q in per)
         lines.append(f"{name:48s}{cells}")
     return "\n".join(lines)
 
@@ -105,6 +105,10 @@ def vision_loss_summary(rows) -> str | None:
     lines.append("growth: slope of a line through the error over the blackout; step: largest one-cycle change of "
                  "the feedback's correction (feedback - encoder) within 1 s of the loss")
     return "\n".join(lines)
+
+
+def _num(x: float) -> str:
+    return f"{x:.2f}" if abs(x) < 1e4 else f"{x:.3g}"
 
 
 def _rms(x) -> float:
