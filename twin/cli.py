@@ -34,6 +34,7 @@ COMMANDS = {
     "stability": ("stability", "largest model input corrector gain Kp2 from the periodic loop's poles; mismatch map"),
     "tradeoff": ("tradeoff", "Fig. 7-1: frames averaged vs vision error, prediction error and tracking error"),
     "drift": ("drift", "a plant whose lubrication changes mid-run: residual with and without the corrector"),
+    "circular-test": ("circular", "ISO 230-4 circular (ballbar) test both ways: G, H, F and the machine diagnosis"),
 }
 
 

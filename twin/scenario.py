@@ -41,6 +41,7 @@ __all__ = [
     "list_scenarios",
     "resolve_scenario_path",
     "parse_override",
+    "axis_pair",
 ]
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
@@ -57,6 +58,19 @@ def _c(default, choices, doc=""):
     return field(default=default, metadata={"choices": tuple(choices), "doc": doc})
 
 
+def _axes(default, lo=None, hi=None, doc=""):
+    """A number for both axes, or ``[x, y]``: kept as written (a float or a list of two)."""
+    return field(default=default, metadata={"range": (lo, hi), "per_axis": True,
+                                            "doc": doc + " (one number: both axes; [x, y]: per axis)"})
+
+
+def axis_pair(value) -> tuple[float, float]:
+    """``(x, y)`` of a per-axis key's value: one number means both axes."""
+    if isinstance(value, (list, tuple)):
+        return float(value[0]), float(value[1])
+    return float(value), float(value)
+
+
 @dataclass
 class RunConfig:
     duration_s: float = _f(10.0, 0.01, 3600.0, "simulated time")
@@ -69,6 +83,9 @@ class RunConfig:
 @dataclass
 class TrajectoryConfig:
     kind: str = _c("sine", ("sine", "circle", "ramp", "random", "hold"))
+    direction: str = _c("ccw", ("ccw", "cw"), "circle: counter-clockwise or clockwise (seen from +z, y up)")
+    lead_in_deg: float = _f(0.0, 0.0, 720.0, "circle: arc run before the start point at the bottom of the "
+                            "circle (the ISO 230-4 lead-in; the circle passes the bottom after it)")
     amplitude_mm: float = _f(1.0, 0.0, 50.0, "sine/ramp/random amplitude (half peak-to-peak)")
     frequency_hz: float = _f(0.2, 0.0, 50.0, "sine/ramp frequency, circle revolutions per second")
     radius_mm: float = _f(10.0, 0.0, 50.0, "circle radius")
@@ -82,10 +99,11 @@ class TrajectoryConfig:
 @dataclass
 class MachineConfig:
     squareness_urad: float = _f(0.0, -20000.0, 20000.0, "Y guideway tilt towards -X (Sxy)")
-    lead_error_um: float = _f(0.0, -2000.0, 2000.0, "cumulative lead error over the travel")
+    lead_error_um: float = _axes(0.0, -2000.0, 2000.0, "cumulative lead error over the travel")
     periodic_lead_error_um: float = _f(0.0, 0.0, 100.0, "once-per-revolution lead error, amplitude (screw wobble)")
-    straightness_um: float = _f(0.0, -2000.0, 2000.0, "guideway bow over the travel (both axes)")
-    backlash_um: float = _f(0.0, 0.0, 2000.0, "screw/nut play, full width")
+    straightness_um: float = _axes(0.0, -2000.0, 2000.0, "guideway bow over the travel: x = the X axis' "
+                                   "deviation along y, y = the Y axis' deviation along x")
+    backlash_um: float = _axes(0.0, 0.0, 2000.0, "screw/nut play, full width")
     thermal_growth_ppm: float = _f(0.0, -1000.0, 1000.0, "screw growth at the start")
     thermal_ramp_ppm_per_s: float = _f(0.0, -100.0, 100.0, "screw growth rate during the run")
     friction: str = _c("light", FRICTION_PRESETS, "lubrication state (App. F)")
@@ -129,6 +147,9 @@ class ControllerConfig:
     corrector_gain: float = _f(0.0, 0.0, 1000.0, "model input corrector Kp2 (V/mm)")
     kc: float = _f(10.0, 0.0, 1000.0, "PI proportional gain (V/mm)")
     ti_s: float = _f(0.05, 1e-4, 100.0, "PI integral time")
+    axis_gain_scale: list = field(default_factory=lambda: [1.0, 1.0], metadata={
+        "length": 2, "range": (0.01, 100.0),
+        "doc": "[x, y] multiplier on each axis' PI gain (Kc and Kc / Ti alike): a servo mismatch; [1, 1] matched"})
     feedforward: bool = field(default=False, metadata={"doc": "velocity feedforward from the reference"})
     friction_feedforward: bool = field(default=False, metadata={
         "doc": "Coulomb friction feedforward: the model's friction voltage x sign of the reference velocity"})
@@ -311,9 +332,10 @@ def _check(key: str, f: dataclasses.Field, value):
         if not isinstance(value, bool):
             raise ScenarioError(f"{key} = {value!r}: expected true or false")
         return value
-    if kind in (int, float):
+    if kind in (int, float) and not (meta.get("per_axis") and isinstance(value, list)):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ScenarioError(f"{key} = {value!r}: expected {_type_name(kind)}")
+            expected = "one number (both axes) or [x, y]" if meta.get("per_axis") else _type_name(kind)
+            raise ScenarioError(f"{key} = {value!r}: expected {expected}")
         if kind is int and isinstance(value, float):
             if not value.is_integer():
                 raise ScenarioError(f"{key} = {value!r}: expected an integer")
@@ -321,6 +343,12 @@ def _check(key: str, f: dataclasses.Field, value):
         value = kind(value)
         _check_range(key, value, meta.get("range"))
         return value
+    if kind is float and meta.get("per_axis") and isinstance(value, list):
+        if len(value) != 2 or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
+            raise ScenarioError(f"{key} = {value!r}: expected one number (both axes) or [x, y]")
+        for v in value:
+            _check_range(key, float(v), meta.get("range"))
+        return [float(v) for v in value]
     if kind is str:
         if not isinstance(value, str):
             raise ScenarioError(f"{key} = {value!r}: expected a string")
@@ -385,5 +413,8 @@ def _check_consistency(s: Scenario):
         raise ScenarioError("sensor.kind = 'camera' needs plant.kind = 'mujoco' (the transfer-function plant has no table to film)")
     if s.controller.kind == "pi" and (s.controller.path_prediction != "zoh" or s.controller.corrector_gain > 0):
         raise ScenarioError("controller.path_prediction / corrector_gain need controller.kind = 'smith' or 'modified-smith'")
+    t = s.trajectory
+    if t.kind != "circle" and (t.direction != "ccw" or t.lead_in_deg != 0.0):
+        raise ScenarioError(f"trajectory.direction / lead_in_deg are for trajectory.kind = 'circle' (here '{t.kind}')")
     if s.controller.kind == "smith" and (s.controller.path_prediction != "zoh"):
         raise ScenarioError("controller.kind = 'smith' holds the residual (zoh); use 'modified-smith' for path_prediction")

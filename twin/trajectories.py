@@ -109,13 +109,17 @@ def make_trajectory(cfg: TrajectoryConfig, seed: int = 0) -> Trajectory:
     if cfg.kind == "circle":
         R = cfg.radius_mm * 1e-3
         c = np.asarray(cfg.center_mm, dtype=float) * 1e-3
+        sense = 1.0 if cfg.direction == "ccw" else -1.0
+        lead_in = np.radians(cfg.lead_in_deg)
 
         def circle(t):
-            # starts at the circle's bottom point (centre - R y), anticlockwise
-            w = _TWO_PI * f * t
+            # passes the circle's bottom point (centre - R y) at t = lead-in / (2 pi f), in the
+            # configured sense; w is the angle travelled from there (negative in the lead-in)
+            w = sense * (_TWO_PI * f * t - lead_in)
             return np.column_stack([c[0] + R * np.sin(w), c[1] - R * np.cos(w)])
 
-        return Trajectory(circle, f, f"circle r = {cfg.radius_mm:g} mm at {f:g} rev/s")
+        label = f"circle r = {cfg.radius_mm:g} mm at {f:g} rev/s" + (" clockwise" if sense < 0 else "")
+        return Trajectory(circle, f, label)
     if cfg.kind == "ramp":
         if f <= 0:
             return Trajectory(lambda t: _place(cfg, np.zeros_like(t)), 0.0, "hold")

@@ -8,6 +8,12 @@ A set-up is named like ``metrics.json``'s controller field, plus the sensor:
 - ``modified-smith/interp2+corrector`` (any prediction, with or without ``+corrector``);
 - any vision set-up + ``@continuous``: the same controller on emulated vision taken every
   cycle with no delay, the yardstick for what the camera's timing costs.
+
+On a circle the table adds the ISO 230-4 circular deviation G and hysteresis H of each
+set-up's last whole revolution (:mod:`twin.analyses.circular`): every set-up also runs the
+circle the other way round (``--one-direction`` leaves that out, and H with it), and the
+path panel shows the radial deviation in um on a polar ring scale instead of a magnified
+path.  Every table has the contour error (the distance from the path, normal to it).
 """
 
 from __future__ import annotations
@@ -63,16 +69,56 @@ def setup_overrides(name: str, s: Scenario) -> dict:
                      f"with PREDICTION one of {', '.join(PATH_PREDICTIONS)}")
 
 
-def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None):
-    """Run every set-up; returns a list of (name, RunResult, metrics)."""
+def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None, both_directions: bool = False):
+    """Run every set-up; returns a list of (name, RunResult, metrics).
+
+    On a circle each metrics dict gains ``"circle"``: G (and, with ``both_directions``,
+    where the set-up also runs the circle the other way, G bidirectional and H) of the
+    last whole revolution; None where the run holds less than one after its warm-up.
+    """
     from ..sim.loop import simulate  # noqa: PLC0415
     from ..sim.metrics import compute_metrics  # noqa: PLC0415
+    from .circular.evaluation import reverse_direction  # noqa: PLC0415
+    circle = s.trajectory.kind == "circle"
     runs = [(name, s.replace(**setup_overrides(name, s))) for name in setups]  # validate all first
+    reverse = {name: sc.replace(trajectory={"direction": reverse_direction(sc.trajectory.direction)})
+               for name, sc in runs} if circle and both_directions else {}
+    total = len(runs) + len(reverse)
     out = []
     for i, (name, sc) in enumerate(runs):
-        r = simulate(sc, progress=progress(name, i, len(runs)) if progress else None)
-        out.append((name, r, compute_metrics(r)))
+        r = simulate(sc, progress=progress(name, i, total) if progress else None)
+        m = compute_metrics(r)
+        if circle:
+            back = None
+            if name in reverse:
+                label = f"{name} ({reverse[name].trajectory.direction})"
+                back = simulate(reverse[name], progress=progress(label, len(runs) + i, total) if progress else None)
+            m["circle"] = _circle_columns(r, back)
+        out.append((name, r, m))
     return out
+
+
+def _circle_columns(r, back) -> dict | None:
+    """G / H of a circle run's last revolution, with the reverse run's when there is one;
+    None for a run that holds less than one revolution or has left the circle (diverged)."""
+    from .circular.evaluation import DIVERGED_SHARE, circle_figures, last_revolution  # noqa: PLC0415
+    traces = [t for t in (last_revolution(r), last_revolution(back) if back is not None else None) if t is not None]
+    radius = r.scenario.trajectory.radius_mm * 1e-3
+    if not traces or (back is not None and len(traces) < 2):
+        return None
+    for t in traces:
+        err = np.linalg.norm(t.xy_m - t.reference_m, axis=1)
+        if not np.all(np.isfinite(err)) or err.max() > DIVERGED_SHARE * radius:
+            return None
+    return circle_figures(traces, radius)
+
+
+def _g_h(m: dict) -> tuple[float, float]:
+    c = m.get("circle")
+    if not c:
+        return float("nan"), float("nan")
+    g = c["G_um"]["bidirectional"]
+    return g, (c["H_um"] if c["H_um"] is not None else float("nan"))
 
 
 def _cell(x: float, width: int) -> str:
@@ -84,8 +130,10 @@ def format_table(rows) -> str:
     the same controller also ran ``@continuous``, to continuous vision."""
     by_name = {n: m for n, _, m in rows}
     base = by_name.get("encoder-pi")
-    head = (f"{'controller set-up':48s}{'true RMS um':>12s}{'true max um':>12s}{'believed RMS':>13s}"
-            f"{'vision RMS':>11s}{'vs encoder':>11s}{'vs contin.':>11s}")
+    circle = any("circle" in m for _, _, m in rows)
+    head = (f"{'controller set-up':48s}{'true RMS um':>12s}{'true max um':>12s}{'contour RMS':>12s}"
+            f"{'contour max':>12s}{'believed RMS':>13s}{'vision RMS':>11s}{'vs encoder':>11s}{'vs contin.':>11s}"
+            + (f"{'G um':>9s}{'H um':>9s}" if circle else ""))
     lines = [head, "-" * len(head)]
     for name, _, m in rows:
         v = m["vision"]["rms_measurement_error_um"] if m["vision"] else float("nan")
@@ -93,9 +141,16 @@ def format_table(rows) -> str:
         cont = by_name.get(name + CONTINUOUS)
         vs_cont = m["rms_planar_error_um"] / cont["rms_planar_error_um"] if cont else float("nan")
         believed = m["encoder_believed_rms_error_um"] if name == "encoder-pi" else float("nan")
+        g, h = _g_h(m)
         lines.append(f"{name:48s}{_cell(m['rms_planar_error_um'], 12)}{_cell(m['max_planar_error_um'], 12)}"
-                     f"{_cell(believed, 13)}{_cell(v, 11)}{_cell(ratio, 11)}{_cell(vs_cont, 11)}")
-    lines.append("true = the tool point against the display; believed = what the encoder path thinks its error is")
+                     f"{_cell(m['rms_contour_error_um'], 12)}{_cell(m['max_contour_error_um'], 12)}"
+                     f"{_cell(believed, 13)}{_cell(v, 11)}{_cell(ratio, 11)}{_cell(vs_cont, 11)}"
+                     + (f"{_cell(g, 9)}{_cell(h, 9)}" if circle else ""))
+    lines.append("true = the tool point against the display; believed = what the encoder path thinks its error is; "
+                 "contour = distance from the path, normal to it")
+    if circle:
+        lines.append("G = ISO 230-4 circular deviation of the last revolution (both directions when H is shown), "
+                     "H = circular hysteresis between the directions")
     return "\n".join(lines)
 
 
@@ -104,50 +159,108 @@ def write_csv(rows, path: Path) -> None:
     with open(tmp, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["setup", "controller", "sensor", "rms_planar_error_um", "max_planar_error_um",
-                    "encoder_believed_rms_error_um", "vision_rms_measurement_error_um", "real_time_factor"])
+                    "encoder_believed_rms_error_um", "vision_rms_measurement_error_um", "real_time_factor",
+                    "rms_contour_error_um", "max_contour_error_um", "G_um", "H_um"])
         for name, _, m in rows:
+            g, h = _g_h(m)
             w.writerow([name, m["controller"], m["sensor"], f"{m['rms_planar_error_um']:.4f}", f"{m['max_planar_error_um']:.4f}",
                         f"{m['encoder_believed_rms_error_um']:.4f}",
                         f"{m['vision']['rms_measurement_error_um']:.4f}" if m["vision"] else "",
-                        f"{m['real_time_factor']:.3f}"])
+                        f"{m['real_time_factor']:.3f}", f"{m['rms_contour_error_um']:.4f}",
+                        f"{m['max_contour_error_um']:.4f}"] + [f"{v:.4f}" if np.isfinite(v) else "" for v in (g, h)])
     tmp.replace(path)
 
 
-def plot_compare(rows, path: Path, magnify: float = 200.0) -> None:
-    """True tool path against the reference (error magnified) and planar error over time.
-
-    A set-up whose magnified error would dwarf the trajectory (more than half its span,
-    e.g. a loop that diverged to the end stops) is left out of the path panel, so it
-    cannot squash the others to a dot, and named in the legend with its RMS; the error
-    panel's scale then follows the others.
-    """
-    from .plotting import plt, save_figure  # noqa: PLC0415
-    fig, (ax_path, ax_err) = plt.subplots(1, 2, figsize=(13, 6.5), gridspec_kw={"width_ratios": [1, 1.4]},
-                                          layout="constrained")
+def _magnified_panel(ax, rows, magnify: float) -> list[bool]:
+    """The true tool paths with the error magnified; which set-ups are off the chart."""
     r0 = rows[0][1]
     span = float(np.max(np.ptp(r0.reference_m, axis=0)))
-    ax_path.plot(r0.reference_m[:, 0] * 1e3, r0.reference_m[:, 1] * 1e3, "k--", lw=1, label="reference")
-    on_chart_max = []
+    ax.plot(r0.reference_m[:, 0] * 1e3, r0.reference_m[:, 1] * 1e3, "k--", lw=1, label="reference")
+    off = []
     for i, (name, r, m) in enumerate(rows):
         colour = f"C{i % 10}"
         keep = r.t_s >= r.scenario.run.warmup_s
         e = (r.true_m - r.reference_m)[keep]
-        err_um = np.linalg.norm(r.reference_m - r.true_m, axis=1) * 1e6
         worst = float(np.max(np.linalg.norm(e, axis=1))) if e.size else 0.0
-        off_chart = not np.isfinite(worst) or (span > 0 and magnify * worst > 0.5 * span)
-        if off_chart:
-            ax_path.plot([], [], color=colour, lw=1,
-                         label=f"{name} ({m['rms_planar_error_um']:.4g} um RMS: off this chart)")
+        off.append(not np.isfinite(worst) or (span > 0 and magnify * worst > 0.5 * span))
+        if off[-1]:
+            ax.plot([], [], color=colour, lw=1, label=f"{name} ({m['rms_planar_error_um']:.4g} um RMS: off this chart)")
         else:
             p = r.reference_m[keep] + magnify * e
-            ax_path.plot(p[:, 0] * 1e3, p[:, 1] * 1e3, color=colour, lw=1,
-                         label=f"{name} ({m['rms_planar_error_um']:.1f} um RMS)")
+            ax.plot(p[:, 0] * 1e3, p[:, 1] * 1e3, color=colour, lw=1, label=f"{name} ({m['rms_planar_error_um']:.1f} um RMS)")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_title(f"true tool path, error magnified {magnify:g}x")
+    return off
+
+
+def _radial_panel(ax, rows) -> list[bool]:
+    """On a circle: each set-up's radial deviation (um) over its last revolution about its
+    least-squares centre (a ballbar's view), on a ring scale; a run with less than one
+    revolution after its warm-up is shown about the circle's nominal centre (a centre fitted
+    to part of a circle is not one).  Returns which set-ups are off the chart (not finite,
+    or off the circle by more than a tenth of the radius)."""
+    from .circular.evaluation import DIVERGED_SHARE, Trace, last_revolution, lsq_circle, radial_deviation  # noqa: PLC0415
+    from .circular.plots import ring_axes, ring_scale  # noqa: PLC0415
+    t = rows[0][1].scenario.trajectory
+    radius, nominal = t.radius_mm * 1e-3, np.asarray(t.center_mm) * 1e-3
+    curves, off, whole = [], [], True
+    for name, r, m in rows:
+        tr = last_revolution(r)
+        if tr is None:
+            whole = False
+            keep = r.t_s >= r.scenario.run.warmup_s
+            tr = Trace(r.scenario.trajectory.direction, r.true_m[keep], r.reference_m[keep])
+        ok = tr.xy_m.size > 0 and np.all(np.isfinite(tr.xy_m))
+        centre = (lsq_circle(tr.xy_m)[0] if whole else nominal) if ok else None
+        th, dr = radial_deviation(tr.xy_m, centre, radius) if ok else (None, None)
+        off.append(not ok or float(np.max(np.abs(dr))) > DIVERGED_SHARE * radius)
+        curves.append((th, None if off[-1] else dr * 1e6))
+    shown = [dr for _, dr in curves if dr is not None]
+    scale = ring_scale(min(map(np.min, shown)), max(map(np.max, shown))) if shown else (-1.0, 1.0, 0.5)
+    ring_axes(ax, scale)
+    for i, ((name, r, m), (th, dr)) in enumerate(zip(rows, curves)):
+        colour = f"C{i % 10}"
+        if dr is None:
+            ax.plot([], [], color=colour, lw=1, label=f"{name} ({m['rms_planar_error_um']:.4g} um RMS: off this chart)")
+            continue
+        g = (m.get("circle") or {}).get("G_um", {}).get(r.scenario.trajectory.direction)
+        if whole:                      # one revolution: drawn by angle, closed
+            order = np.argsort(th)
+            th, dr = np.append(th[order], th[order][0]), np.append(dr[order], dr[order][0])
+        ax.plot(th, dr, color=colour, lw=1, label=f"{name} (G {g:.1f} um)" if g is not None else name)
+    what = (f"last revolution, {t.direction}, about the LSQ centre" if whole else
+            f"{t.direction}, less than one revolution after the warm-up: about the nominal centre")
+    ax.set_title(f"radial deviation, {scale[2]:g} um / division\n({what})", fontsize=9)
+    return off
+
+
+def plot_compare(rows, path: Path, magnify: float = 200.0) -> None:
+    """The true tool path of every set-up and its planar error over time.
+
+    The path panel: on a circle, the radial deviation in um on a polar ring scale (what a
+    ballbar shows); otherwise the path with the error magnified.  A set-up that would dwarf
+    the others (a loop that diverged to the end stops) is left out of the path panel, so it
+    cannot squash them to a dot, and named in the legend with its RMS; the error panel's
+    scale then follows the others.
+    """
+    from .plotting import plt, save_figure  # noqa: PLC0415
+    r0 = rows[0][1]
+    circle = r0.scenario.trajectory.kind == "circle"
+    fig = plt.figure(figsize=(13, 6.5), layout="constrained")
+    grid = fig.add_gridspec(1, 2, width_ratios=[1, 1.4])
+    ax_path = fig.add_subplot(grid[0], projection="polar" if circle else None)
+    ax_err = fig.add_subplot(grid[1])
+    if circle:             # the layout engine leaves a polar axes' title no room of its own
+        fig.get_layout_engine().set(rect=(0.0, 0.0, 1.0, 0.95))
+    off_chart = _radial_panel(ax_path, rows) if circle else _magnified_panel(ax_path, rows, magnify)
+    on_chart_max = []
+    for i, ((name, r, m), off) in enumerate(zip(rows, off_chart)):
+        err_um = np.linalg.norm(r.reference_m - r.true_m, axis=1) * 1e6
+        if not off:
             on_chart_max.append(float(np.nanmax(err_um)) if np.any(np.isfinite(err_um)) else np.nan)
-        ax_err.plot(r.t_s, err_um, color=colour, lw=0.8, label=name + (" (off the path chart)" if off_chart else ""))
-    ax_path.set_aspect("equal")
-    ax_path.set_xlabel("x (mm)")
-    ax_path.set_ylabel("y (mm)")
-    ax_path.set_title(f"true tool path, error magnified {magnify:g}x")
+        ax_err.plot(r.t_s, err_um, color=f"C{i % 10}", lw=0.8, label=name + (" (off the path chart)" if off else ""))
     ax_path.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2)
     ax_err.set_xlabel("time (s)")
     ax_err.set_ylabel("|reference - true| (um)")
@@ -169,6 +282,8 @@ def add_arguments(q, scenario_args) -> None:
                    help="set-ups, default: " + ",".join(DEFAULT_SETUPS))
     q.add_argument("--out", metavar="DIR", help="output folder (default results/compare-SCENARIO)")
     q.add_argument("--rerun", metavar="FILE.rrd", help="also write a recording with every tool path")
+    q.add_argument("--one-direction", action="store_true",
+                   help="on a circle, run each set-up in the scenario's direction only (no H, G of that direction)")
 
 
 def run_command(args) -> int:
@@ -181,7 +296,7 @@ def run_command(args) -> int:
     def progress(name, i, n):
         return cycle_progress(f"[{i + 1}/{n}] {name}", s.n_cycles)
 
-    rows = compare(s, setups, progress)
+    rows = compare(s, setups, progress, both_directions=not args.one_direction)
     out.mkdir(parents=True, exist_ok=True)
     print(format_table(rows))
     write_csv(rows, out / "compare.csv")

@@ -24,8 +24,9 @@ class PILaw:
 
     Parameters
     ----------
-    kc_v_per_m : float
-        Proportional gain in V per metre (the scenario's V/mm x 1000).
+    kc_v_per_m : float or sequence of float
+        Proportional gain in V per metre (the scenario's V/mm x 1000); one per axis for
+        axes tuned apart (a servo mismatch), the integral time being the same.
     ti_s : float
         Integral time.
     dt : float
@@ -35,8 +36,9 @@ class PILaw:
     """
 
     def __init__(self, kc_v_per_m: float, ti_s: float, dt: float, limit_v: float = 10.0, n_axes: int = 2):
-        self.kc = float(kc_v_per_m)
-        self.ki_dt = self.kc * dt / ti_s
+        kc = np.broadcast_to(np.asarray(kc_v_per_m, dtype=float), (n_axes,))
+        self.kc = kc.tolist()                        # per axis, V/m
+        self.ki_dt = [k * dt / ti_s for k in self.kc]
         self.limit = float(limit_v)
         self.n_axes = n_axes
         self.reset()
@@ -63,8 +65,8 @@ class PILaw:
         kc, ki_dt, limit, integral = self.kc, self.ki_dt, self.limit, self._integral
         out = []
         for i, (e, ff) in enumerate(zip(errors, ffs)):
-            trial = integral[i] + ki_dt * e
-            u = kc * e + trial + ff
+            trial = integral[i] + ki_dt[i] * e
+            u = kc[i] * e + trial + ff
             # integrate only inside the limit, or where the error pulls the output back
             if abs(u) > limit and u * e > 0.0:
                 u -= trial - integral[i]

@@ -6,13 +6,16 @@ polynomial coefficients and axis directions, so the geometry each error predicts
 checked on its own (the tests compare the twin's truth with these predictions).
 
 Conventions: positions in metres measured from the home (centre of travel); the screw
-coordinate s is the rotor angle times the *nominal* lead / 2 pi.
+coordinate s is the rotor angle times the *nominal* lead / 2 pi.  ``axis`` is 0 (X) or 1
+(Y): lead error, straightness and backlash may differ per axis (``[x, y]`` in the
+scenario; one number is both), and one axis' lead error alone is a scale mismatch.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..scenario import axis_pair
 from .drive import DriveParameters
 
 __all__ = [
@@ -31,15 +34,15 @@ def thermal_strain(machine, t_s: float) -> float:
     return (machine.thermal_growth_ppm + machine.thermal_ramp_ppm_per_s * t_s) * 1e-6
 
 
-def lead_polycoef(machine, t_s: float = 0.0) -> np.ndarray:
-    """nut = c0 + c1 s: cumulative lead error over the travel plus thermal growth.
+def lead_polycoef(machine, axis: int, t_s: float = 0.0) -> np.ndarray:
+    """nut = c0 + c1 s on one axis: its cumulative lead error over the travel plus thermal growth.
 
     The screw's fixed bearing is at the motor end (s = -travel/2), so thermal growth moves
     the nut by strain * (s + travel/2), which is not zero at home.
     """
     travel = machine.travel_mm * 1e-3
     eps = thermal_strain(machine, t_s)
-    c1 = 1.0 + machine.lead_error_um * 1e-6 / travel + eps
+    c1 = 1.0 + axis_pair(machine.lead_error_um)[axis] * 1e-6 / travel + eps
     c0 = eps * travel / 2.0
     return np.array([c0, c1, 0.0, 0.0, 0.0])
 
@@ -55,7 +58,8 @@ def periodic_lead_error_m(machine, screw_m, lead_m: float = DriveParameters.lead
     return amp * np.sin(2.0 * np.pi * np.asarray(screw_m, dtype=float) / lead_m)
 
 
-def local_lead_polycoef(machine, t_s: float, screw_m: float, lead_m: float = DriveParameters.lead_m) -> np.ndarray:
+def local_lead_polycoef(machine, axis: int, t_s: float, screw_m: float,
+                        lead_m: float = DriveParameters.lead_m) -> np.ndarray:
     """nut = c0 + c1 s + c2 s^2 about the screw position ``screw_m``: the lead of
     :func:`lead_polycoef` plus the once-per-revolution error expanded to second order.
 
@@ -64,7 +68,7 @@ def local_lead_polycoef(machine, t_s: float, screw_m: float, lead_m: float = Dri
     third-order remainder is A (w ds)^3 / 6 for a screw travel ds in that period: at 20 mm/s
     (ds = 40 um of a 2 mm lead) 3.3e-4 A, i.e. 1 nm for A = 3 um, 33 nm for the 100 um cap.
     """
-    c = lead_polycoef(machine, t_s)
+    c = lead_polycoef(machine, axis, t_s)
     amp = machine.periodic_lead_error_um * 1e-6
     if amp == 0.0:
         return c
@@ -79,10 +83,11 @@ def local_lead_polycoef(machine, t_s: float, screw_m: float, lead_m: float = Dri
     return c
 
 
-def bow_polycoef(machine) -> np.ndarray:
-    """Perpendicular deviation = S (2 q / travel)^2: zero at home, S at both ends."""
+def bow_polycoef(machine, axis: int) -> np.ndarray:
+    """One axis' deviation perpendicular to its motion = S (2 q / travel)^2: zero at home,
+    S at both ends (X's bow is along y, Y's along x)."""
     travel = machine.travel_mm * 1e-3
-    return np.array([0.0, 0.0, machine.straightness_um * 1e-6 * 4.0 / travel ** 2, 0.0, 0.0])
+    return np.array([0.0, 0.0, axis_pair(machine.straightness_um)[axis] * 1e-6 * 4.0 / travel ** 2, 0.0, 0.0])
 
 
 def y_guideway_axis(machine) -> np.ndarray:
@@ -100,11 +105,14 @@ def predicted_true_position(machine, screw_m, t_s: float = 0.0, nut_offset_m=(0.
     screw = np.asarray(screw_m, dtype=float)
     travel = machine.travel_mm * 1e-3
     eps = thermal_strain(machine, np.asarray(t_s, dtype=float))   # vectorised lead_polycoef
-    c0, c1 = eps * travel / 2.0, 1.0 + machine.lead_error_um * 1e-6 / travel + eps
-    qx = c0 + c1 * screw[..., 0] + periodic_lead_error_m(machine, screw[..., 0], lead_m) + nut_offset_m[0]
-    qy = c0 + c1 * screw[..., 1] + periodic_lead_error_m(machine, screw[..., 1], lead_m) + nut_offset_m[1]
-    b = bow_polycoef(machine)[2]
+    lead_x, lead_y = axis_pair(machine.lead_error_um)
+    c0 = eps * travel / 2.0
+    qx = (c0 + (1.0 + lead_x * 1e-6 / travel + eps) * screw[..., 0]
+          + periodic_lead_error_m(machine, screw[..., 0], lead_m) + nut_offset_m[0])
+    qy = (c0 + (1.0 + lead_y * 1e-6 / travel + eps) * screw[..., 1]
+          + periodic_lead_error_m(machine, screw[..., 1], lead_m) + nut_offset_m[1])
+    bx, by = bow_polycoef(machine, 0)[2], bow_polycoef(machine, 1)[2]
     axis = y_guideway_axis(machine)
-    x = qx + axis[0] * qy + b * qy ** 2   # y carriage's bow is along x
-    y = b * qx ** 2 + axis[1] * qy
+    x = qx + axis[0] * qy + by * qy ** 2   # the Y carriage's bow is along x
+    y = bx * qx ** 2 + axis[1] * qy
     return np.stack([x, y], axis=-1)

@@ -25,7 +25,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from ..scenario import MachineConfig
+from ..scenario import MachineConfig, axis_pair
 from .as_built import bow_polycoef, lead_polycoef, local_lead_polycoef, periodic_lead_error_m, y_guideway_axis
 from .drive import FRICTION_PRESETS, DriveParameters, friction_multiplier, friction_varies
 
@@ -144,10 +144,11 @@ class XYTable:
         # the Y straightness slide stays perpendicular to the tilted guideway
         s = y_guideway_axis(mc)
         m.jnt_axis[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "y_straightness")] = (s[1], -s[0], 0.0)
-        for eq in self._eq_bow:
-            m.eq_data[eq, :5] = bow_polycoef(mc)
-        half_play = self._half_play = 0.5 * mc.backlash_um * 1e-6
-        for eq, ten in zip(self._eq_rigid, self._tendon):
+        for i, eq in enumerate(self._eq_bow):
+            m.eq_data[eq, :5] = bow_polycoef(mc, i)
+        # per axis: the nut's play, half each side of the carriage
+        self._half_play = 0.5 * np.array(axis_pair(mc.backlash_um)) * 1e-6
+        for eq, ten, half_play in zip(self._eq_rigid, self._tendon, self._half_play.tolist()):
             rigid = half_play <= 0.0
             m.eq_active0[eq] = rigid
             m.tendon_limited[ten] = not rigid
@@ -156,13 +157,12 @@ class XYTable:
 
     def _set_lead(self, t_s: float):
         if not self.machine.periodic_lead_error_um:
-            c = lead_polycoef(self.machine, t_s)
-            for eq in self._eq_lead:
-                self.model.eq_data[eq, :5] = c
+            for i, eq in enumerate(self._eq_lead):
+                self.model.eq_data[eq, :5] = lead_polycoef(self.machine, i, t_s)
             return
         # the once-per-revolution error, re-expanded about where each screw is now
-        for eq, screw in zip(self._eq_lead, self._rotor_q):
-            self.model.eq_data[eq, :5] = local_lead_polycoef(self.machine, t_s, screw, self.drive.lead_m)
+        for i, (eq, screw) in enumerate(zip(self._eq_lead, self._rotor_q)):
+            self.model.eq_data[eq, :5] = local_lead_polycoef(self.machine, i, t_s, screw, self.drive.lead_m)
 
     def set_friction(self, preset: str) -> None:
         """Change the lubrication state (App. F) now; the model stays as compiled otherwise."""
@@ -201,9 +201,8 @@ class XYTable:
         if self.machine.friction_schedule:
             self.set_friction(self.machine.friction)
         self._schedule = list(self.machine.friction_schedule)
-        lead = lead_polycoef(self.machine, 0.0)
-        bow = bow_polycoef(self.machine)
-        for a, s in zip(AXES, np.asarray(position_m, dtype=float)):
+        for i, (a, s) in enumerate(zip(AXES, np.asarray(position_m, dtype=float))):
+            lead, bow = lead_polycoef(self.machine, i, 0.0), bow_polycoef(self.machine, i)
             nut = lead[0] + lead[1] * s + periodic_lead_error_m(self.machine, s, self.drive.lead_m)
             d.qpos[self._q[f"{a}_rotor"]] = s
             d.qpos[self._q[f"{a}_nut"]] = nut
@@ -267,6 +266,7 @@ class XYTable:
         out = np.empty(6)
         out[0:2] = nut - np.einsum("ai,ai->a", lead, rotor[:, None] ** np.arange(5))
         gap = carriage - nut
-        out[2:4] = gap if self._half_play <= 0 else np.sign(gap) * np.maximum(0.0, np.abs(gap) - self._half_play)
+        hp = self._half_play
+        out[2:4] = np.where(hp <= 0, gap, np.sign(gap) * np.maximum(0.0, np.abs(gap) - hp))
         out[4:6] = bow - m.eq_data[self._eq_bow, 2] * carriage ** 2
         return out

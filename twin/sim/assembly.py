@@ -96,7 +96,9 @@ def assemble(s: Scenario) -> Parts:
     plant = build_plant(s)
     sensor = build_sensor(s, trajectory, plant)
     estimator, model = build_estimator(s, reference)
-    pi = PILaw(s.controller.kc * 1e3, s.controller.ti_s, s.control_period_s, limit_v=10.0)
+    # one gain per axis: the scenario's Kc, times each axis' scale (a servo mismatch)
+    kc = [s.controller.kc * 1e3 * g for g in s.controller.axis_gain_scale]
+    pi = PILaw(kc, s.controller.ti_s, s.control_period_s, limit_v=10.0)
     ff = friction = 0.0
     if s.controller.feedforward or s.controller.friction_feedforward:
         # feedforward from what the controller knows of the drive: its model (the Smith

@@ -3,6 +3,11 @@
 Errors are of the **true** tool point in the display (world) frame unless named
 otherwise; RMS over the run after ``run.warmup_s``.  Files are written to a temporary
 name and renamed, so a crash never leaves a half-written file.
+
+Two errors of the true tool point: the **planar** error ``|reference(t) - true(t)|``
+holds the lag along the path as well as the deviation from it; the **contour** error
+(:func:`contour_error_m`) is the distance from the reference *path*, normal to it, what
+the part's shape keeps.
 """
 
 from __future__ import annotations
@@ -16,11 +21,65 @@ import numpy as np
 from ..paths import atomic_write_text
 from .result import RunResult
 
-__all__ = ["compute_metrics", "write_outputs", "format_summary"]
+__all__ = ["compute_metrics", "contour_error_m", "write_outputs", "format_summary", "CONTOUR_WINDOW_S"]
+
+#: how far along the reference (in time, either side) the nearest point of the path is looked for
+CONTOUR_WINDOW_S = 0.5
 
 
 def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if x.size else float("nan")
+
+
+def contour_error_m(reference_m: np.ndarray, true_m: np.ndarray, window_cycles: int) -> np.ndarray:
+    """Distance of each true point from the reference path, normal to it (m).
+
+    The path is the polyline through the reference samples; for cycle k only the part
+    within ``window_cycles`` of k is searched (a path that crosses itself, or a circle run
+    many times, is matched near where the tool is meant to be).  The nearest sample is
+    found first, then the exact distance to the two segments beside it: on a path sampled
+    every control cycle the nearest point lies on one of them.
+    """
+    ref = np.asarray(reference_m, dtype=float)
+    p = np.asarray(true_m, dtype=float)
+    n, last = len(p), len(ref) - 1
+    if n == 0 or last < 0:
+        return np.zeros(0)
+    px, py, rx, ry = (np.ascontiguousarray(a) for a in (p[:, 0], p[:, 1], ref[:, 0], ref[:, 1]))
+    best_d2 = np.full(n, np.inf)
+    best_off = np.zeros(n, dtype=int)
+    w = int(window_cycles)
+    stride = max(1, int(np.sqrt(w)))
+    # coarse: every stride-th sample of the window (slices, no copies) ...
+    for off in range(-w, w + 1, stride):
+        k0, k1 = max(0, -off), min(n, last + 1 - off)      # cycles k whose k + off is a sample
+        if k1 <= k0:
+            continue
+        d2 = (rx[k0 + off:k1 + off] - px[k0:k1]) ** 2 + (ry[k0 + off:k1 + off] - py[k0:k1]) ** 2
+        held = best_d2[k0:k1]
+        better = d2 < held
+        held[better] = d2[better]
+        best_off[k0:k1][better] = off
+    # ... then every sample around the coarse best
+    centre, k = best_off.copy(), np.arange(n)
+    for off in range(-stride + 1, stride):
+        j = k + centre + off
+        ok = (j >= 0) & (j <= last) & (np.abs(centre + off) <= w)
+        d2 = (rx[np.clip(j, 0, last)] - px) ** 2 + (ry[np.clip(j, 0, last)] - py) ** 2
+        better = ok & (d2 < best_d2)
+        best_d2[better] = d2[better]
+        best_off[better] = (centre + off)[better]
+    best_j = np.clip(np.arange(n) + best_off, 0, last)
+    dist = np.sqrt(best_d2)
+    for a_off, b_off in ((-1, 0), (0, 1)):
+        a, b = np.clip(best_j + a_off, 0, last), np.clip(best_j + b_off, 0, last)
+        seg = ref[b] - ref[a]
+        length2 = np.sum(seg * seg, axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = np.where(length2 > 0, np.sum((p - ref[a]) * seg, axis=1) / length2, 0.0)
+        foot = ref[a] + np.clip(u, 0.0, 1.0)[:, None] * seg
+        dist = np.fmin(dist, np.linalg.norm(p - foot, axis=1))
+    return dist
 
 
 def compute_metrics(r: RunResult) -> dict:
@@ -30,6 +89,8 @@ def compute_metrics(r: RunResult) -> dict:
     planar = np.linalg.norm(err, axis=1)[keep]
     enc_err = np.linalg.norm(r.reference_m - r.encoder_m, axis=1)[keep]
     gap = np.linalg.norm(r.true_m - r.encoder_m, axis=1)[keep]
+    window = int(round(CONTOUR_WINDOW_S / s.control_period_s))
+    contour = contour_error_m(r.reference_m, r.true_m, window)[keep]
     m = {
         "scenario": s.name,
         "plant": s.plant.kind,
@@ -42,6 +103,8 @@ def compute_metrics(r: RunResult) -> dict:
         "rms_planar_error_um": _rms(planar) * 1e6,
         "max_planar_error_um": float(planar.max() * 1e6) if planar.size else float("nan"),
         "rms_axis_error_um": {"x": _rms(err[keep, 0]) * 1e6, "y": _rms(err[keep, 1]) * 1e6},
+        "rms_contour_error_um": _rms(contour) * 1e6,
+        "max_contour_error_um": float(contour.max() * 1e6) if contour.size else float("nan"),
         "encoder_believed_rms_error_um": _rms(enc_err) * 1e6,
         "rms_true_minus_encoder_um": _rms(gap) * 1e6,
         "max_abs_voltage_v": float(np.abs(r.voltage_v).max()) if r.n else 0.0,
@@ -98,6 +161,8 @@ def format_summary(m: dict) -> str:
     lines = [
         f"scenario {m['scenario']}: plant {m['plant']}, sensor {m['sensor']}, controller {m['controller']}",
         f"  true RMS planar error      {m['rms_planar_error_um']:10.2f} um   (max {m['max_planar_error_um']:.2f} um)",
+        f"  true RMS contour error     {m['rms_contour_error_um']:10.2f} um   (max {m['max_contour_error_um']:.2f} um, "
+        "normal to the path)",
         f"  encoder-believed RMS error {m['encoder_believed_rms_error_um']:10.2f} um",
         f"  true - encoder RMS         {m['rms_true_minus_encoder_um']:10.2f} um   (what the encoder cannot see)",
     ]

@@ -1,0 +1,112 @@
+"""One set-up's circular test as numbers: the figures, the diagnosis, what the encoder cannot see.
+
+Each set-up is read twice: the **true** tool point (what a ballbar between tool and table
+measures) and the **encoder-believed** position (what the control's own circularity check
+shows).  The difference of the two diagnoses is the machine error the encoder path cannot
+see (every diagnosis is linear in the radial deviation, so it is also the diagnosis of the
+gap between the two paths): for the encoder PI it is the machine error the tool carries;
+for a vision loop that has corrected the tool it is the error the motors now carry to
+compensate it.  A term counts as unseen when its radial signature differs by more than
+:data:`UNSEEN_FLOOR_UM` between the two views.  The reversal spikes are left out of it:
+a largest value is not linear in the path, and a spike is the servo's, which the encoder
+sees.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ...scenario import Scenario, axis_pair
+from .diagnosis import diagnose
+from .evaluation import circle_figures
+
+__all__ = ["evaluate_setup", "injected_values", "unseen_by_encoder", "FIGURE_KEYS", "UNSEEN_FLOOR_UM"]
+
+#: radial signature below which a true / encoder difference is not called unseen
+UNSEEN_FLOOR_UM = 0.25
+FIGURE_KEYS = ("G_um", "H_um", "F_max_um", "F_min_um", "squareness_urad", "scale_mismatch_ppm", "backlash_um",
+               "reversal_spike_um", "servo_mismatch_ms", "cyclic_error_um")
+_RUN_KEYS = ("status", "rms_planar_error_um", "max_planar_error_um", "rms_contour_error_um", "max_contour_error_um",
+             "encoder_believed_rms_error_um", "rms_true_minus_encoder_um", "max_abs_voltage_v")
+
+
+def _view(traces, radius_m: float, frequency_hz: float) -> dict:
+    return {**circle_figures(traces, radius_m), **diagnose(traces, radius_m, frequency_hz)}
+
+
+def _signatures(d: dict, radius_mm: float, frequency_hz: float) -> dict:
+    """Each diagnosis term as (label, value, unit, radial amplitude in um per unit)."""
+    r_um = radius_mm * 1e3
+    omega = 2.0 * math.pi * frequency_hz
+    out = {
+        "squareness_urad": ("squareness", d["squareness_urad"], "urad", r_um * 1e-6 / 2.0),
+        "scale_mismatch_ppm": ("scale mismatch x - y", d["scale_mismatch_ppm"], "ppm", r_um * 1e-6 / 2.0),
+        "cyclic_error_um.x": ("cyclic error x", d["cyclic_error_um"]["x"], "um", 1.0),
+        "cyclic_error_um.y": ("cyclic error y", d["cyclic_error_um"]["y"], "um", 1.0),
+    }
+    if d["servo_mismatch_ms"] is not None:
+        out["backlash_um.x"] = ("backlash x", d["backlash_um"]["x"], "um", 0.5)
+        out["backlash_um.y"] = ("backlash y", d["backlash_um"]["y"], "um", 0.5)
+        out["servo_mismatch_ms"] = ("servo mismatch (x lags y)", d["servo_mismatch_ms"], "ms", r_um * omega * 1e-3 / 2.0)
+    return out
+
+
+def unseen_by_encoder(true: dict, encoder: dict, radius_mm: float, frequency_hz: float) -> dict:
+    """The terms the encoder path cannot see: ``{key: {true, encoder, unseen}}`` plus a sentence."""
+    t, e = _signatures(true, radius_mm, frequency_hz), _signatures(encoder, radius_mm, frequency_hz)
+    terms, words = {}, []
+    for key, (label, tv, unit, per_unit) in t.items():
+        ev = e[key][1]
+        diff = tv - ev
+        if abs(diff) * per_unit > UNSEEN_FLOOR_UM:
+            terms[key] = {"true": tv, "encoder": ev, "unseen": diff}
+            words.append(f"{label} {diff:+.3g} {unit}")
+    g_true, g_enc = true["G_um"]["bidirectional"], encoder["G_um"]["bidirectional"]
+    if words:
+        text = (f"the encoder path cannot see: {', '.join(words)} (true G(b) {g_true:.2f} um, "
+                f"encoder-believed {g_enc:.2f} um)")
+    else:
+        text = f"the encoder-believed and true circles agree (G(b) {g_true:.2f} against {g_enc:.2f} um)"
+    return {"terms": terms, "summary": text}
+
+
+def evaluate_setup(runs: dict, radius_mm: float, frequency_hz: float) -> dict:
+    """The circular.json record of one set-up from its runs ``{direction: run_direction(...)}``."""
+    radius_m = radius_mm * 1e-3
+    statuses = {d: r["status"] for d, r in runs.items()}
+    rec = {"status": "ok" if all(v == "ok" for v in statuses.values()) else
+           next(v for v in statuses.values() if v != "ok")}
+    rec["runs"] = {d: {k: r["metrics"].get(k) for k in _RUN_KEYS if k in r["metrics"]} | {"status": r["status"]}
+                   for d, r in runs.items()}
+    if rec["status"] != "ok":
+        return {**{k: None for k in FIGURE_KEYS}, **rec, "encoder_believed": None, "unseen_by_encoder": None}
+    order = [d for d in ("ccw", "cw") if d in runs]
+    true = _view([runs[d]["true"] for d in order], radius_m, frequency_hz)
+    encoder = _view([runs[d]["encoder"] for d in order], radius_m, frequency_hz)
+    return {**true, **rec, "encoder_believed": encoder,
+            "unseen_by_encoder": unseen_by_encoder(true, encoder, radius_mm, frequency_hz)}
+
+
+def injected_values(s: Scenario) -> dict:
+    """What the scenario put into the machine and the servo, in the diagnosis' own terms.
+
+    Scale mismatch: the x lead error per travel less y's (a lead error is a scale error of
+    its axis; thermal growth scales both alike and is not a mismatch).  Servo mismatch: the
+    sign the diagnosis should show, +1 when x's gain is the lower (x lags), from
+    ``controller.axis_gain_scale``; its size depends on the loop (see the command's doc).
+    """
+    mc = s.machine
+    lead = axis_pair(mc.lead_error_um)
+    gain = s.controller.axis_gain_scale
+    return {
+        "squareness_urad": mc.squareness_urad,
+        "scale_mismatch_ppm": (lead[0] - lead[1]) / mc.travel_mm * 1e3,
+        "backlash_um": dict(zip("xy", axis_pair(mc.backlash_um))),
+        "servo_mismatch_sign": (gain[1] > gain[0]) - (gain[1] < gain[0]),
+        "axis_gain_scale": list(gain),
+        "cyclic_error_um": {"x": mc.periodic_lead_error_um, "y": mc.periodic_lead_error_um},
+        "lead_error_um": dict(zip("xy", lead)),
+        "straightness_um": dict(zip("xy", axis_pair(mc.straightness_um))),
+        "thermal_growth_ppm": mc.thermal_growth_ppm,
+        "thermal_ramp_ppm_per_s": mc.thermal_ramp_ppm_per_s,
+    }
