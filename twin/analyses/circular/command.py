@@ -44,7 +44,7 @@ def circular_test(s, setups, plan: CirclePlan, workers: int = 1, progress=None) 
                  "frequency_hz": plan.frequency_hz, "lead_in_deg": plan.lead_in_deg,
                  "lead_out_deg": plan.lead_out_deg, "directions": list(DIRECTIONS)},
         "setups": {name: evaluate_setup(runs[name], plan.radius_mm, plan.frequency_hz) for name in setups},
-        "injected": injected_values(s),
+        "injected": injected_values(s, plan.frequency_hz),
     }
     return doc, runs
 
@@ -78,10 +78,10 @@ def format_report(doc: dict) -> str:
         lines.append(f"{'':45s}{rec['unseen_by_encoder']['summary']}")
     lines.append(f"{'injected':36s}{'':9s}{'':54s}{_f(inj['squareness_urad'], 9, '.1f')}"
                  f"{_f(inj['scale_mismatch_ppm'], 10, '.1f')}{_f(inj['backlash_um']['x'])}{_f(inj['backlash_um']['y'])}"
-                 f"{('sign %+d' % inj['servo_mismatch_sign']).rjust(9)}{'':9s}{_f(inj['cyclic_error_um']['x'], 8)}"
+                 f"{_f(inj['servo_mismatch_ms'], 9, '.3f')}{'':9s}{_f(inj['cyclic_error_um']['x'], 8)}"
                  f"{_f(inj['cyclic_error_um']['y'], 8)}")
     lines.append("um unless named; true = the tool point about the least-squares centre (a ballbar's view); "
-                 "servo > 0: x lags y")
+                 "servo > 0: x lags y (injected: the linear loop's lag difference from controller.axis_gain_scale)")
     return "\n".join(lines)
 
 
@@ -113,7 +113,7 @@ def write_csv(doc: dict, path: Path) -> None:
         inj = doc["injected"]
         row = ["injected", "machine", ""] + [""] * 6 + [
             inj["squareness_urad"], inj["scale_mismatch_ppm"], inj["backlash_um"]["x"], inj["backlash_um"]["y"],
-            inj["servo_mismatch_sign"]] + [""] * 5 + [inj["cyclic_error_um"]["x"], inj["cyclic_error_um"]["y"]]
+            inj["servo_mismatch_ms"]] + [""] * 5 + [inj["cyclic_error_um"]["x"], inj["cyclic_error_um"]["y"]]
         w.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in row])
     tmp.replace(path)
 

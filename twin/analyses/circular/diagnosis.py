@@ -35,9 +35,12 @@ error A sin(2 pi s / L) moves the axis along itself by the screw position s.
 the servo leaves a transient (friction reverses: the reversal spike) and the play is taken
 up over the first h of travel.  The fit leaves out a window around each reversal, from
 ``0.25 W`` before to ``W`` after it in the direction of travel, with
-``W = max(5 deg, 360 f x 0.5 s, 2 x the take-up angle)``: half a second of the servo's
-settling, and twice the angle the axis turns through while the carriage crosses the play
-(``acos(1 - h / R)``, from the fitted h, refitted once when it is wider).  Inside each
+``W = max(5 deg, 360 f x 1 s, 2 x the take-up angle)`` and at most 36 deg (so that half
+of each trace stays in the fit): a second of the servo's settling (the dissertation's PI
+rings for most of it after a reversal without friction feedforward; half a second left
+enough of that ringing in the fit to turn it into a servo mismatch whose sign changed
+with the feed), and twice the angle the axis turns through while the carriage crosses the
+play (``acos(1 - h / R)``, from the fitted h, refitted once when it is wider).  Inside each
 window the **reversal spike** is the largest residual against the fit with the backlash
 step replaced by its geometric take-up (the carriage waits at the reversal until the nut
 has crossed the play); its sign is kept, outward positive.  Reported per reversal point
@@ -51,12 +54,14 @@ import numpy as np
 from ...machine.drive import DriveParameters
 from .evaluation import Trace, lsq_circle, radial_deviation
 
-__all__ = ["diagnose", "REVERSALS_DEG", "SETTLE_S"]
+__all__ = ["diagnose", "REVERSALS_DEG", "SETTLE_S", "MAX_WINDOW_DEG"]
 
 #: where each axis reverses on a circle about its centre: x at 0 and 180 deg, y at 90 and 270
 REVERSALS_DEG = (0.0, 90.0, 180.0, 270.0)
 #: the servo's settling after a reversal, excluded from the fit
-SETTLE_S = 0.5
+SETTLE_S = 1.0
+#: the widest reversal window: 4 windows of 1.25 W leave half of each trace to the fit
+MAX_WINDOW_DEG = 36.0
 _TERMS = ("offset", "cos", "sin", "scale", "squareness", "odd_cos2", "servo", "backlash_x", "backlash_y",
           "cyclic_x_sin", "cyclic_x_cos", "cyclic_y_sin", "cyclic_y_cos")
 
@@ -129,7 +134,7 @@ def diagnose(traces: list[Trace], radius_m: float, frequency_hz: float,
     both = len({tr.direction for tr in traces}) == 2
     # with one direction the direction-odd terms are the even ones over again
     columns = [i for i, name in enumerate(_TERMS) if both or name not in ("odd_cos2", "servo", "backlash_x", "backlash_y")]
-    width = np.radians(max(5.0, 360.0 * frequency_hz * SETTLE_S))
+    width = np.radians(min(MAX_WINDOW_DEG, max(5.0, 360.0 * frequency_hz * SETTLE_S)))
     for _ in range(2):
         outside = np.ones(theta.size, bool)
         for _, w in _windows(theta, sense, width):
@@ -138,9 +143,9 @@ def diagnose(traces: list[Trace], radius_m: float, frequency_hz: float,
         coef[columns], *_ = np.linalg.lstsq(a[outside][:, columns], dr[outside], rcond=None)
         h = max(0.0, coef[7], coef[8]) if both else 0.0
         take_up = 2.0 * np.arccos(max(-1.0, 1.0 - h / radius_m)) if h > 0 else 0.0
-        if take_up <= width:
+        if take_up <= width or width >= np.radians(MAX_WINDOW_DEG):
             break
-        width = take_up
+        width = min(take_up, np.radians(MAX_WINDOW_DEG))
     residual = dr - a @ coef
     fit_rms = float(np.sqrt(np.mean(residual[outside] ** 2)))
     spikes = {}

@@ -85,13 +85,13 @@ def _box(rec: dict, injected: dict) -> str:
             ("scale x-y (ppm)", rec["scale_mismatch_ppm"], e["scale_mismatch_ppm"], injected["scale_mismatch_ppm"]),
             ("backlash x (um)", rec["backlash_um"]["x"], e["backlash_um"]["x"], injected["backlash_um"]["x"]),
             ("backlash y (um)", rec["backlash_um"]["y"], e["backlash_um"]["y"], injected["backlash_um"]["y"]),
-            ("servo x lags (ms)", rec["servo_mismatch_ms"], e["servo_mismatch_ms"], None),
+            ("servo x lags (ms)", rec["servo_mismatch_ms"], e["servo_mismatch_ms"], injected["servo_mismatch_ms"]),
             ("rev. spike (um)", rec["reversal_spike_um"]["largest"], e["reversal_spike_um"]["largest"], None),
             ("cyclic x (um)", rec["cyclic_error_um"]["x"], e["cyclic_error_um"]["x"], injected["cyclic_error_um"]["x"]),
             ("cyclic y (um)", rec["cyclic_error_um"]["y"], e["cyclic_error_um"]["y"], injected["cyclic_error_um"]["y"])]
     lines = [f"{'':18s}{'true':>9s}{'encoder':>9s}{'injected':>9s}"]
     for label, tv, ev, iv in rows:
-        lines.append(f"{label:18s}{_cell(tv):>9s}{_cell(ev):>9s}{_cell(iv, '{:g}'):>9s}")
+        lines.append(f"{label:18s}{_cell(tv):>9s}{_cell(ev):>9s}{_cell(iv, '{:.4g}'):>9s}")
     gains = injected["axis_gain_scale"]
     if gains[0] != gains[1]:
         lines.append(f"{'axis gains x, y':18s}{gains[0]:>9g}{gains[1]:>9g}")

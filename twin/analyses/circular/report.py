@@ -16,11 +16,14 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ...scenario import Scenario, axis_pair
 from .diagnosis import diagnose
 from .evaluation import circle_figures
 
-__all__ = ["evaluate_setup", "injected_values", "unseen_by_encoder", "FIGURE_KEYS", "UNSEEN_FLOOR_UM"]
+__all__ = ["evaluate_setup", "injected_values", "unseen_by_encoder", "expected_servo_mismatch_ms", "FIGURE_KEYS",
+           "UNSEEN_FLOOR_UM"]
 
 #: radial signature below which a true / encoder difference is not called unseen
 UNSEEN_FLOOR_UM = 0.25
@@ -87,13 +90,51 @@ def evaluate_setup(runs: dict, radius_mm: float, frequency_hz: float) -> dict:
             "unseen_by_encoder": unseen_by_encoder(true, encoder, radius_mm, frequency_hz)}
 
 
-def injected_values(s: Scenario) -> dict:
+def _drive_model(s: Scenario):
+    from ...lti import EQ_5_1  # noqa: PLC0415
+    if s.plant.kind != "mujoco":
+        return EQ_5_1
+    from ...sim.identification import identified_model  # noqa: PLC0415 - cached sweep of the drive
+    # the friction model's linear part: the drive with its Coulomb friction taken out (a
+    # linear ARX fitted through the friction reads the drive 17 % slower than it is)
+    return identified_model(s, with_friction=True)
+
+
+def expected_servo_mismatch_ms(s: Scenario, frequency_hz: float, model=None) -> float:
+    """How much longer x's servo lags than y's at the circle's frequency, by the linear loop.
+
+    The PI of each axis (``controller.kc`` x ``axis_gain_scale``, ``ti_s``) on the drive's
+    linear dynamics (the identified friction model's linear part on the MuJoCo table,
+    Eq. 5.1 on the transfer-function plant), closed through the encoder:
+    ``tau = -arg T(e^{j omega dt}) / omega``.  Without friction and without velocity
+    feedforward, so it is what the gains alone make: with the dissertation's PI (a type-2
+    loop) next to nothing, with a proportional loop (``ti_s`` long)
+    ``(1 / Kv) (1 / Kc_x - 1 / Kc_y)``.
+    """
+    c = s.controller
+    if c.axis_gain_scale[0] == c.axis_gain_scale[1]:
+        return 0.0
+    model = model or _drive_model(s)
+    dt = model.dt
+    w = 2.0 * math.pi * frequency_hz
+    zi = np.exp(-1j * w * dt)                                  # z^-1
+    plant = zi ** model.delay * np.polyval(model.num[::-1], zi) / np.polyval(model.den[::-1], zi)
+    lags = []
+    for g in c.axis_gain_scale:
+        kc = c.kc * g
+        loop = plant * (kc + kc * dt / c.ti_s / (1.0 - zi))
+        lags.append(-np.angle(loop / (1.0 + loop)) / w)
+    return float((lags[0] - lags[1]) * 1e3)
+
+
+def injected_values(s: Scenario, frequency_hz: float | None = None) -> dict:
     """What the scenario put into the machine and the servo, in the diagnosis' own terms.
 
     Scale mismatch: the x lead error per travel less y's (a lead error is a scale error of
-    its axis; thermal growth scales both alike and is not a mismatch).  Servo mismatch: the
-    sign the diagnosis should show, +1 when x's gain is the lower (x lags), from
-    ``controller.axis_gain_scale``; its size depends on the loop (see the command's doc).
+    its axis; thermal growth scales both alike and is not a mismatch).  Servo mismatch:
+    the sign the diagnosis should show, +1 when x's gain is the lower (x lags), from
+    ``controller.axis_gain_scale``, and with ``frequency_hz`` the linear loop's lag
+    difference (:func:`expected_servo_mismatch_ms`).
     """
     mc = s.machine
     lead = axis_pair(mc.lead_error_um)
@@ -103,6 +144,7 @@ def injected_values(s: Scenario) -> dict:
         "scale_mismatch_ppm": (lead[0] - lead[1]) / mc.travel_mm * 1e3,
         "backlash_um": dict(zip("xy", axis_pair(mc.backlash_um))),
         "servo_mismatch_sign": (gain[1] > gain[0]) - (gain[1] < gain[0]),
+        "servo_mismatch_ms": expected_servo_mismatch_ms(s, frequency_hz) if frequency_hz else None,
         "axis_gain_scale": list(gain),
         "cyclic_error_um": {"x": mc.periodic_lead_error_um, "y": mc.periodic_lead_error_um},
         "lead_error_um": dict(zip("xy", lead)),
