@@ -16,6 +16,7 @@ from pathlib import Path
 from ...errors import UsageError
 from ...paths import atomic_write_text, check_writable
 from ...scenario import load_scenario
+from ...sim.checks import warn_aliasing
 from ..engine import Pool
 from .plots import plot_circular
 from .report import evaluate_setup, injected_values
@@ -56,7 +57,7 @@ def _f(v, width=9, fmt=".2f"):
 def format_report(doc: dict) -> str:
     """The figures of every set-up as text, true beside encoder-believed, and the injected values."""
     t, inj = doc["test"], doc["injected"]
-    lines = [f"ISO 230-4 circular test, {t['scenario']}: R = {t['radius_mm']:g} mm at {t['feed_mm_min']:g} mm/min "
+    lines = [f"ISO 230-4 circular test, {t['scenario']}: R = {t['radius_mm']:g} mm at {t['feed_mm_min']:.4g} mm/min "
              f"({t['frequency_hz']:.4g} rev/s), both directions, lead-in {t['lead_in_deg']:g} deg and lead-out "
              f"{t['lead_out_deg']:g} deg excluded"]
     head = (f"{'set-up':36s}{'view':>9s}{'G ccw':>9s}{'G cw':>9s}{'G(b)':>9s}{'H':>9s}{'F max':>9s}{'F min':>9s}"
@@ -154,7 +155,8 @@ def run_command(args) -> int:
     check_writable(out, "--out")
     for name in setups:                      # every set-up and direction validated before any run
         for d in DIRECTIONS:
-            circle_scenario(s, name, d, plan)
+            sc = circle_scenario(s, name, d, plan)
+        warn_aliasing(sc)
 
     def progress(i, n, res):
         print(f"  [{i}/{n}] {res['setup']} {res['direction']}: {res['status']}", file=sys.stderr)

@@ -124,6 +124,6 @@ def plot_circular(name: str, rec: dict, runs: dict, injected: dict, plan, path: 
                 bbox={"boxstyle": "round", "facecolor": "white", "edgecolor": "0.6"})
     ax_box.text(0.0, 0.36, _wrap(rec["unseen_by_encoder"]["summary"]), fontsize=8.5, va="top")
     fig.suptitle(f"ISO 230-4 circular test{': ' + scenario_name if scenario_name else ''}, {name}: "
-                 f"R = {plan.radius_mm:g} mm, {plan.feed_mm_min:g} mm/min, lead-in {plan.lead_in_deg:g} deg / "
+                 f"R = {plan.radius_mm:g} mm, {plan.feed_mm_min:.4g} mm/min, lead-in {plan.lead_in_deg:g} deg / "
                  f"lead-out {plan.lead_out_deg:g} deg excluded", fontsize=11)
     save_figure(fig, path, dpi=110)
