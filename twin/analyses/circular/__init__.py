@@ -51,7 +51,7 @@ Examples
 --------
 >>> plan = CirclePlan(radius_mm=10.0, feed_mm_min=188.49556)
 >>> round(plan.frequency_hz, 4), round(plan.duration_s, 2)
-(0.05, 31.25)
+(0.05, 32.5)
 """
 
 from .command import DEFAULT_SETUPS, add_arguments, circular_test, format_report, run_command, write_csv

@@ -22,10 +22,10 @@ Examples
 --------
 >>> import numpy as np
 >>> th = np.linspace(0, 2 * np.pi, 721)[:-1]
->>> xy = np.column_stack([0.001 + 0.01 * np.cos(th), 0.01 * np.sin(th)])
+>>> xy = np.column_stack([0.001 + 0.01 * np.cos(th), 0.002 + 0.01 * np.sin(th)])
 >>> centre, radius = lsq_circle(xy)
 >>> np.round(centre * 1e3, 9).tolist(), round(radius * 1e3, 9)
-([1.0, 0.0], 10.0)
+([1.0, 2.0], 10.0)
 """
 
 from __future__ import annotations

@@ -33,6 +33,11 @@ _RUN_KEYS = ("status", "rms_planar_error_um", "max_planar_error_um", "rms_contou
              "encoder_believed_rms_error_um", "rms_true_minus_encoder_um", "max_abs_voltage_v")
 
 
+def _finite(v):
+    """A number for strict JSON: a diverged run's NaN or inf becomes null."""
+    return None if isinstance(v, float) and not math.isfinite(v) else v
+
+
 def _view(traces, radius_m: float, frequency_hz: float) -> dict:
     return {**circle_figures(traces, radius_m), **diagnose(traces, radius_m, frequency_hz)}
 
@@ -79,7 +84,7 @@ def evaluate_setup(runs: dict, radius_mm: float, frequency_hz: float) -> dict:
     statuses = {d: r["status"] for d, r in runs.items()}
     rec = {"status": "ok" if all(v == "ok" for v in statuses.values()) else
            next(v for v in statuses.values() if v != "ok")}
-    rec["runs"] = {d: {k: r["metrics"].get(k) for k in _RUN_KEYS if k in r["metrics"]} | {"status": r["status"]}
+    rec["runs"] = {d: {k: _finite(r["metrics"][k]) for k in _RUN_KEYS if k in r["metrics"]} | {"status": r["status"]}
                    for d, r in runs.items()}
     if rec["status"] != "ok":
         return {**{k: None for k in FIGURE_KEYS}, **rec, "encoder_believed": None, "unseen_by_encoder": None}
