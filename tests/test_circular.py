@@ -144,6 +144,7 @@ def test_backlash_on_one_axis_is_read_on_that_axis():
     assert 10.0 <= rec["H_um"] - perfect["H_um"] <= 25.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gains, sign", [("[1.0, 1.2]", 1), ("[1.2, 1.0]", -1)])
 def test_gain_difference_is_a_servo_mismatch_of_the_right_sign(gains, sign):
     # a proportional position loop (ti_s long) lags v / (Kc Kv): the softer axis lags more
@@ -156,6 +157,7 @@ def test_gain_difference_is_a_servo_mismatch_of_the_right_sign(gains, sign):
     assert rec["encoder_believed"]["servo_mismatch_ms"] == pytest.approx(rec["servo_mismatch_ms"], rel=0.05)
 
 
+@pytest.mark.slow
 def test_command_writes_json_csv_and_plots(tmp_path, capsys):
     out = tmp_path / "ct"
     assert main(["circular-test", "default", "--radius-mm", "10", "--feed-mm-min", "600", "--lead-in-deg", "90",
