@@ -14,7 +14,7 @@ import pytest
 from twin.analyses.compare import compare, setup_overrides
 from twin.analyses.learning import injected_drift_um
 from twin.control import EncoderReading, FeedbackEstimator, HeldMeasurement
-from twin.scenario import load_scenario
+from twin.scenario import axis_pair, load_scenario
 from twin.sim.assembly import assemble
 from twin.sim.loop import simulate
 from twin.sim.metrics import compute_metrics
@@ -138,7 +138,7 @@ def test_calibration_measures_the_injected_errors(table):
     t = table
     s = as_built()
     assert t.squareness_rad * 1e6 == pytest.approx(s.machine.squareness_urad, rel=0.1)
-    assert np.allclose(np.array(t.backlash_m) * 1e6, s.machine.backlash_um, atol=1.0)
+    assert np.allclose(np.array(t.backlash_m) * 1e6, axis_pair(s.machine.backlash_um), atol=1.0)
 
 
 def test_calibrated_encoder_beats_encoder_and_fusion_beats_it_under_the_thermal_ramp(runs):

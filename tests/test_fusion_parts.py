@@ -117,7 +117,7 @@ def test_a_bad_compensation_file_is_a_usage_error(tmp_path, text, words):
 @pytest.mark.parametrize("overrides, words", [
     (["controller.kind='fusion'"], "learns from vision"),
     (["controller.compensation='/no/such/compensation.json'"], "file not found"),
-    (["controller.kind='smith'", "sensor.kind='emulated'", "controller.compensation='x.json'"], "applies to the encoder path"),
+    (["sensor.kind='emulated'", "controller.compensation='x.json'"], "applies to the encoder path"),
     (["sensor.blackouts=[[3.0, 1.0]]"], "t0_s < t1_s"),
     (["sensor.blackouts=[3.0, 1.0]"], "each entry must be"),
 ])

@@ -35,6 +35,7 @@ COMMANDS = {
     "tradeoff": ("tradeoff", "Fig. 7-1: frames averaged vs vision error, prediction error and tracking error"),
     "drift": ("drift", "a plant whose lubrication changes mid-run: residual with and without the corrector"),
     "calibrate": ("calibrate", "one pass with vision -> compensation.json (pitch, squareness, backlash per axis)"),
+    "circular-test": ("circular", "ISO 230-4 circular (ballbar) test both ways: G, H, F and the machine diagnosis"),
 }
 
 

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..paths import atomic_write_text, check_writable
 from ..progress import cycle_progress
-from ..scenario import Scenario, load_scenario
+from ..scenario import Scenario, axis_pair, load_scenario
 
 __all__ = ["calibration_scenario", "calibrate", "injected_delta_m", "add_arguments", "run_command"]
 
@@ -111,8 +111,8 @@ def format_report(s: Scenario, table, positions_m: np.ndarray) -> str:
              f"cycles) over {c['duration_s']:g} s; fit residual {c['rms_residual_um']:.2f} um RMS",
              f"{'':28s}{'table':>10s}{'injected':>10s}",
              f"{'squareness (urad)':28s}{table.squareness_rad * 1e6:10.1f}{mc.squareness_urad:10.1f}",
-             f"{'backlash x (um)':28s}{table.backlash_m[0] * 1e6:10.2f}{mc.backlash_um:10.2f}",
-             f"{'backlash y (um)':28s}{table.backlash_m[1] * 1e6:10.2f}{mc.backlash_um:10.2f}"]
+             f"{'backlash x (um)':28s}{table.backlash_m[0] * 1e6:10.2f}{axis_pair(mc.backlash_um)[0]:10.2f}",
+             f"{'backlash y (um)':28s}{table.backlash_m[1] * 1e6:10.2f}{axis_pair(mc.backlash_um)[1]:10.2f}"]
     for axis, name, knots in ((0, "x", kx), (1, "y", ky)):
         lo, hi = knots.positions_m[[0, -1]]
         q_lo = np.zeros(2)

@@ -147,7 +147,7 @@ def build_fusion(s: Scenario, reference: np.ndarray):
                 if c.reversal_compensation and c.reversal_learning_v_per_mm > 0 else None)
     reversal = ReversalCompensation(plan, gain, tau, coulomb, delay,
                                     5e-6 if c.reversal_compensation else 0.05e-3, learning, c.reversal_compensation)
-    pi = PILaw(c.kc * 1e3, c.ti_s, dt, limit_v=10.0)
+    pi = PILaw([c.kc * 1e3 * g for g in c.axis_gain_scale], c.ti_s, dt, limit_v=10.0)
     controller = FusionController(pi, error_map, reversal, reference, dt, prior, vision_sigma_m(s),
                                   c.drift_um_per_sqrt_s * 1e-6, c.gate_sigma, learn_from_vision=live)
     return controller, model
@@ -171,7 +171,9 @@ def assemble(s: Scenario) -> Parts:
         controller, model = build_fusion(s, reference)
         return Parts(plant, sensor, controller, trajectory, reference, model)
     estimator, model = build_estimator(s, reference)
-    pi = PILaw(s.controller.kc * 1e3, s.controller.ti_s, s.control_period_s, limit_v=10.0)
+    # one gain per axis: the scenario's Kc, times each axis' scale (a servo mismatch)
+    kc = [s.controller.kc * 1e3 * g for g in s.controller.axis_gain_scale]
+    pi = PILaw(kc, s.controller.ti_s, s.control_period_s, limit_v=10.0)
     ff = friction = 0.0
     if s.controller.feedforward or s.controller.friction_feedforward:
         # feedforward from what the controller knows of the drive: its model (the Smith
