@@ -291,7 +291,8 @@ def plot_compare(rows, path: Path, magnify: float = 200.0) -> None:
     from .plotting import plt, save_figure  # noqa: PLC0415
     r0 = rows[0][1]
     circle = r0.scenario.trajectory.kind == "circle"
-    fig = plt.figure(figsize=(13, 6.5), layout="constrained")
+    # the legends sit below the panels: room for each set-up beyond the six a 6.5 in figure holds
+    fig = plt.figure(figsize=(13, 6.5 + 0.25 * max(0, len(rows) - 6)), layout="constrained")
     grid = fig.add_gridspec(1, 2, width_ratios=[1, 1.4])
     ax_path = fig.add_subplot(grid[0], projection="polar" if circle else None)
     ax_err = fig.add_subplot(grid[1])
