@@ -173,7 +173,6 @@ class FusionController:
         self._rejected_in_a_row = 0
         self._tables_from_state()
         self.reversal.reset()
-        self.delta_m = np.zeros(2)
 
     def update(self, k: int, released: list, encoder_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(voltage, feedback estimate) for cycle k."""
@@ -203,8 +202,10 @@ class FusionController:
         u = self.pi.update([r[0] - y_hat[0], r[1] - y_hat[1]], self.reversal.feedforward_v(k))
         # what the reversal learning corrects: the tool's error as encoders + map + play
         # model see it (inside the play a late nut costs the tool nothing)
+        # (a fixed table's lost motion does not change from pass to pass: every pass teaches)
         self.reversal.record(k, [r[i] - mapped[i] + 0.5 * self._backlash[i] * d[i] for i in (0, 1)],
-                             [w - b < self.trusted_lost_motion_m for w, b in zip(wide, self._backlash)])
+                             [not self.learn or w - b < self.trusted_lost_motion_m
+                              for w, b in zip(wide, self._backlash)])
         return u, np.array(y_hat)
 
     # -- learning ------------------------------------------------------------------------
