@@ -171,7 +171,8 @@ class ControllerConfig:
                "(pi on sensor.kind = 'encoder'), or the fusion's starting map; the Smith predictors do not use "
                "it; '' for none"})
     map_spacing_mm: float = _f(2.5, 0.1, 100.0, "fusion: knot spacing of the learned pitch and cross tables")
-    drift_um_per_sqrt_s: float = _f(0.05, 0.0, 100.0, "fusion: random-walk intensity of the offset (thermal drift)")
+    drift_um_per_sqrt_s: float = _f(0.05, 0.0, 100.0, "fusion: random-walk intensity of the offset beyond its "
+                                    "learned rate of drift (thermal)")
     gate_sigma: float = _f(5.0, 1.0, 1e6, "fusion: innovation gate, standard deviations")
     reversal_compensation: bool = field(default=True, metadata={
         "doc": "fusion / compensation: drive through the lost motion and switch the friction feedforward at each "

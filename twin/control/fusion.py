@@ -44,11 +44,14 @@ __all__ = ["FusionController", "FusionPrior"]
 class FusionPrior:
     """Mean and covariance of the map's parameters before any vision, per axis.
 
-    The tables get a **smoothness prior**: each table is a random walk out from home, its
-    slope between neighbouring knots within ``slope_sigma`` (a pitch or squareness error
-    of a few hundred ppm or urad is usual; 2000 is generous).  Knots far from home may be
-    far off, neighbours not: so a few samples near one knot cannot throw a distant knot
-    about, and the map learned where the axes have been extends smoothly beyond.
+    The tables get a **smoothness prior**: each is zero at home and leaves it along a line
+    whose slope is within ``slope_sigma`` (a pitch or squareness error of a few hundred ppm
+    or urad is usual; 2000 is generous), bending by at most about ``curvature_sigma_per_m``
+    (the slope itself a random walk along the axis, either side of home: a bow of 10 um over
+    100 mm is 0.008 per metre).  Knots far from home may be far off, neighbours follow one
+    another: a few samples near one knot cannot throw another about, noise in each knot's
+    frames averages over its neighbours, and the map learned where the axes have been
+    extends along its trend beyond.
 
     Parameters
     ----------
@@ -60,13 +63,18 @@ class FusionPrior:
     scale_sigma : float
         Of the thermal scale (dimensionless).
     slope_sigma : float
-        Of each table's slope between knots (dimensionless).
+        Of each table's slope at home (dimensionless).
+    curvature_sigma_per_m : float
+        Of its bending (change of slope per metre, per square root of a metre of travel).
+    knot_sigma_m : float
+        Of each knot on its own, beyond the smooth trend (a local pitch deviation).
     lost_motion_sigma_m : float
         Of the lost motion.
     """
 
     def __init__(self, error_map: ErrorMap, mean: np.ndarray | None = None, offset_sigma_m: float = 50e-6,
-                 scale_sigma: float = 1e-4, slope_sigma: float = 2e-3, lost_motion_sigma_m: float = 50e-6):
+                 scale_sigma: float = 1e-4, slope_sigma: float = 2e-3, curvature_sigma_per_m: float = 0.2,
+                 knot_sigma_m: float = 0.05e-6, lost_motion_sigma_m: float = 50e-6):
         n = error_map.n_params
         self.mean = np.zeros((2, n)) if mean is None else np.asarray(mean, dtype=float).reshape(2, n)
         self.covariance = []
@@ -76,7 +84,8 @@ class FusionPrior:
             p[error_map.SCALE, error_map.SCALE] = scale_sigma ** 2
             p[error_map.lost_motion_index, error_map.lost_motion_index] = lost_motion_sigma_m ** 2
             for sl, knots in zip(error_map.slices(axis), (error_map.knots[axis], error_map.knots[1 - axis])):
-                p[sl, sl] = _random_walk_from_home(knots, slope_sigma)
+                p[sl, sl] = (_smooth_table_covariance(knots, slope_sigma, curvature_sigma_per_m)
+                             + knot_sigma_m ** 2 * np.eye(knots.count - 1))
             self.covariance.append(p)
 
     def scaled(self, factor: float) -> "FusionPrior":
@@ -87,13 +96,22 @@ class FusionPrior:
         return out
 
 
-def _random_walk_from_home(knots, slope_sigma: float) -> np.ndarray:
-    """Covariance of a table that is zero at home and walks out with slope ~ N(0, slope_sigma^2)
-    per knot spacing, on either side independently (home knot left out)."""
+def _smooth_table_covariance(knots, slope_sigma: float, curvature_sigma_per_m: float) -> np.ndarray:
+    """Covariance of a table (home knot left out) that is zero at home, with a slope at home
+    ~ N(0, slope_sigma^2) shared by both sides, and on each side a slope that random-walks by
+    N(0, curvature_sigma^2 h) per knot spacing h: the table integrates the slope."""
+    h = knots.spacing_m
     steps = np.delete(np.arange(knots.count) - knots.home, knots.home)
-    same_side = np.sign(steps)[:, None] == np.sign(steps)[None, :]
-    return (slope_sigma * knots.spacing_m) ** 2 * np.where(same_side, np.minimum(np.abs(steps)[:, None],
-                                                                               np.abs(steps)[None, :]), 0)
+    n_side = int(np.max(np.abs(steps)))
+    # the table at each knot as a linear map of [slope at home, bends on the + side, bends on the - side]
+    a = np.zeros((len(steps), 1 + 2 * n_side))
+    for row, j in enumerate(steps):
+        side = 1 if j > 0 else 1 + n_side
+        a[row, 0] = h * j
+        for i in range(1, abs(j)):            # the bend after the i-th step acts on the remaining ones
+            a[row, side + i - 1] = np.sign(j) * h * (abs(j) - i)
+    sigma = np.r_[slope_sigma, np.full(2 * n_side, curvature_sigma_per_m * np.sqrt(h) * h)]
+    return (a * sigma ** 2) @ a.T
 
 
 class FusionController:
@@ -114,8 +132,15 @@ class FusionController:
     measurement_sigma_m : float
         1-sigma of one vision measurement per axis (R of the filter).
     drift_m_per_sqrt_s : float
-        Random-walk intensity of the offset (thermal drift); the scale gets
-        ``drift / 0.05 m`` (the same drift at 50 mm from home), the tables a hundredth.
+        Random-walk intensity of the offset (thermal drift) beyond its rate; the scale
+        gets ``drift / 0.05 m`` (the same drift at 50 mm from home), the tables a hundredth.
+    drift_rate_sigma_m_s, drift_rate_change_m_s_per_sqrt_s : float
+        The offset's rate of drift (a screw warming at a steady pace): its prior spread,
+        and how fast it may change (integrated random walk, :mod:`~twin.control.kalman`).
+    horizon_cycles : int
+        How far past its last capture the offset is carried on at its rate (the frames
+        in flight and one lost); beyond that it is held: without vision the controller runs
+        on encoder + last map.
     gate_sigma : float
         Innovation gate: a frame whose innovation on either axis is beyond this many
         standard deviations is rejected ...
@@ -129,7 +154,8 @@ class FusionController:
     def __init__(self, pi: PILaw, error_map: ErrorMap, reversal: ReversalCompensation, reference: np.ndarray,
                  dt: float, prior: FusionPrior, measurement_sigma_m: float = 0.3e-6,
                  drift_m_per_sqrt_s: float = 0.05e-6, gate_sigma: float = 5.0, max_rejected_in_a_row: int = 3,
-                 learn_from_vision: bool = True):
+                 learn_from_vision: bool = True, drift_rate_sigma_m_s: float = 0.1e-6,
+                 drift_rate_change_m_s_per_sqrt_s: float = 2e-9, horizon_cycles: int = 150):
         self.pi = pi
         self.map = error_map
         self.reversal = reversal
@@ -143,12 +169,24 @@ class FusionController:
         #: the reversal learning learns from a pass only while the lost motion is known this well (3 sigma)
         self.trusted_lost_motion_m = 2e-6
         n = error_map.n_params
-        q = np.full(n, (0.01 * drift_m_per_sqrt_s) ** 2)
+        self.n = n
+        self.horizon = int(horizon_cycles)
+        # the filter's state: the map's parameters and, last, the rates of drift of the
+        # offset and of the thermal scale (the scale's as the offset's 50 mm from home)
+        q = np.full(n + 2, (0.01 * drift_m_per_sqrt_s) ** 2)
         q[error_map.OFFSET] = drift_m_per_sqrt_s ** 2
         q[error_map.SCALE] = (drift_m_per_sqrt_s / 0.05) ** 2
         q[error_map.lost_motion_index] = 0.0
-        self.filters = [CaptureTimeKalman(prior.mean[i], prior.covariance[i], q, dt, gate_sigma)
-                        for i in (0, 1)]
+        q[n] = drift_rate_change_m_s_per_sqrt_s ** 2
+        q[n + 1] = (drift_rate_change_m_s_per_sqrt_s / 0.05) ** 2
+        self.filters = []
+        for i in (0, 1):
+            p0 = np.zeros((n + 2, n + 2))
+            p0[:n, :n] = prior.covariance[i]
+            p0[n, n] = drift_rate_sigma_m_s ** 2
+            p0[n + 1, n + 1] = (drift_rate_sigma_m_s / 0.05) ** 2
+            self.filters.append(CaptureTimeKalman(np.append(prior.mean[i], [0.0, 0.0]), p0, q, dt, gate_sigma,
+                                                  rates={error_map.OFFSET: n, error_map.SCALE: n + 1}))
         self.play = Play(2)
         self.engaged = Play(2)          # the play operator with the widest play the filter allows
         n_hist = len(self.reference)
@@ -196,7 +234,7 @@ class FusionController:
         if released and self.learn:
             self._measure(released)
         lost = self.reversal.lost_motion_m(k, d)
-        mapped = [q[i] + self._map_value(i, q) for i in (0, 1)]
+        mapped = [q[i] + self._map_value(i, q, k) for i in (0, 1)]
         y_hat = [mapped[i] + lost[i] for i in (0, 1)]
         r = self._ref[min(k, len(self._ref) - 1)]
         u = self.pi.update([r[0] - y_hat[0], r[1] - y_hat[1]], self.reversal.feedforward_v(k))
@@ -223,7 +261,7 @@ class FusionController:
             hs, nus, ss, rs = [], [], [], []
             for i, f in enumerate(self.filters):
                 f.predict_to(c)
-                h = self.map.regressor(i, qc, dc[i])
+                h = np.append(self.map.regressor(i, qc, dc[i]), [0.0, 0.0])   # rates are not seen directly
                 rs.append(self.r + float(uc[i]))
                 nu, s = f.innovation(float(m.position_m[i] - qc[i]), h, rs[i])
                 hs.append(h)
@@ -254,15 +292,19 @@ class FusionController:
         """Cache the map as plain tables (the hot loop evaluates it every cycle)."""
         self._tables = []
         for i, f in enumerate(self.filters):
-            pitch, cross = self.map.tables(i, f.x)
-            self._tables.append((float(f.x[self.map.OFFSET]), float(f.x[self.map.SCALE]), pitch.tolist(), cross.tolist()))
+            pitch, cross = self.map.tables(i, f.x[: self.n])
+            self._tables.append((float(f.x[self.map.OFFSET]), float(f.x[self.n]), f.cycle or 0,
+                                 float(f.x[self.map.SCALE]), float(f.x[self.n + 1]), pitch.tolist(), cross.tolist()))
         j = self.map.lost_motion_index
         self._backlash = [max(0.0, float(f.x[j])) for f in self.filters]
         self._backlash_upper = [b + 3.0 * float(np.sqrt(f.p[j, j])) for b, f in zip(self._backlash, self.filters)]
         self.reversal.set_backlash(self._backlash)
 
-    def _map_value(self, axis: int, q: list[float]) -> float:
-        offset, scale, pitch, cross = self._tables[axis]
+    def _map_value(self, axis: int, q: list[float], k: int) -> float:
+        offset, rate, cycle, scale, scale_rate, pitch, cross = self._tables[axis]
+        ahead = min(max(k - cycle, 0), self.horizon) * self.dt      # carried on at the rates, not for ever
+        offset += rate * ahead
+        scale += scale_rate * ahead
         own, other = self.map.knots[axis], self.map.knots[1 - axis]
         i, w = own.interval(q[axis])
         j, v = other.interval(q[1 - axis])
@@ -273,17 +315,17 @@ class FusionController:
 
     @property
     def parameters(self) -> np.ndarray:
-        """(2, n) current parameter estimates (m; the scale dimensionless)."""
-        return np.array([f.x for f in self.filters])
+        """(2, n) current estimates of the map's parameters (m; the scale dimensionless)."""
+        return np.array([f.x[: self.n] for f in self.filters])
+
+    @property
+    def drift_rate_m_s(self) -> list[float]:
+        """The offset's rate of drift per axis, as learned."""
+        return [float(f.x[self.n]) for f in self.filters]
 
     @property
     def backlash_m(self) -> list[float]:
         return list(self._backlash)
-
-    def delta_at(self, q_m, d) -> np.ndarray:
-        """The learned delta at encoder position q and play state d (per axis)."""
-        q = [float(v) for v in q_m]
-        return np.array([self._map_value(i, q) - 0.5 * self._backlash[i] * d[i] for i in (0, 1)])
 
     @property
     def stats(self) -> dict:
@@ -291,4 +333,5 @@ class FusionController:
         lost motion learned (the compensated encoder path takes no frames)."""
         return {"learns_from_vision": self.learn, "accepted_frames": self.accepted_frames,
                 "rejected_frames": self.rejected_frames, "lost_frames": self.lost_frames,
-                "backlash_um": {"x": self._backlash[0] * 1e6, "y": self._backlash[1] * 1e6}}
+                "backlash_um": {"x": self._backlash[0] * 1e6, "y": self._backlash[1] * 1e6},
+                "drift_rate_nm_s": {"x": self.drift_rate_m_s[0] * 1e9, "y": self.drift_rate_m_s[1] * 1e9}}

@@ -25,6 +25,13 @@ between c and k: a slowly varying map changes by a few nanometres in 100-300 ms.
 An **innovation gate** rejects a measurement whose normalised innovation exceeds
 ``gate_sigma`` (a frame the model cannot explain: a wrong detection, a transient).
 
+A parameter may carry a **rate** (``rates = {level: rate}``, both indices of x): the pair
+is an integrated random walk, level(k+1) = level(k) + dt rate(k), so a drift that keeps
+its pace (a screw warming up) is followed without the lag a plain random walk needs, and
+the level itself can be given little noise.  Its prediction is then not the last mean:
+:meth:`CaptureTimeKalman.extrapolated` carries the level on at its rate, for a bounded
+time (a rate is not a forecast for ever).
+
 Examples
 --------
 >>> import numpy as np
@@ -59,14 +66,19 @@ class CaptureTimeKalman:
         Control period (s per cycle).
     gate_sigma : float
         Innovations beyond this many standard deviations are rejected (inf: no gate).
+    rates : dict, optional
+        ``{level index: rate index}``: the level integrates the rate (module doc); the
+        rate's entry of ``q_per_s`` is the variance per second of its change, per second.
     """
 
-    def __init__(self, x0: np.ndarray, p0: np.ndarray, q_per_s: np.ndarray, dt: float, gate_sigma: float = np.inf):
+    def __init__(self, x0: np.ndarray, p0: np.ndarray, q_per_s: np.ndarray, dt: float, gate_sigma: float = np.inf,
+                 rates: dict[int, int] | None = None):
         self.x0 = np.array(x0, dtype=float)
         self.p0 = np.array(p0, dtype=float)
         self.q = np.asarray(q_per_s, dtype=float)
         self.dt = float(dt)
         self.gate = float(gate_sigma)
+        self.rates = dict(rates or {})
         self.reset()
 
     def reset(self) -> None:
@@ -79,9 +91,32 @@ class CaptureTimeKalman:
     def predict_to(self, cycle: int) -> None:
         """Advance the estimate to ``cycle`` (no-op for an older cycle: never back in time)."""
         if self.cycle is not None and cycle > self.cycle:
-            self.p[np.diag_indices_from(self.p)] += self.q * ((cycle - self.cycle) * self.dt)
+            t = (cycle - self.cycle) * self.dt
+            q = self.q * t
+            if self.rates:
+                f = np.eye(len(self.x))
+                for level, rate in self.rates.items():
+                    f[level, rate] = t
+                self.x = f @ self.x
+                self.p = f @ self.p @ f.T
+            self.p[np.diag_indices_from(self.p)] += q
+            for level, rate in self.rates.items():     # the integrated random walk's own noise
+                qr = self.q[rate]
+                self.p[level, level] += qr * t ** 3 / 3.0
+                self.p[level, rate] += qr * t ** 2 / 2.0
+                self.p[rate, level] += qr * t ** 2 / 2.0
         if self.cycle is None or cycle > self.cycle:
             self.cycle = cycle
+
+    def extrapolated(self, cycle: int, horizon_cycles: int) -> np.ndarray:
+        """The mean carried on to ``cycle`` at the rates, for at most ``horizon_cycles``
+        past the last capture (then held), without touching the filter."""
+        x = self.x.copy()
+        if self.rates and self.cycle is not None:
+            t = min(max(cycle - self.cycle, 0), horizon_cycles) * self.dt
+            for level, rate in self.rates.items():
+                x[level] += t * x[rate]
+        return x
 
     def innovation(self, z: float, h: np.ndarray, r: float) -> tuple[float, float]:
         """(innovation, its variance) of a measurement z = h x + v at the current estimate."""

@@ -155,9 +155,6 @@ class ReversalPlan:
             self.rate2[idx, i] = jump * dds / (w * dt) ** 2
             level = new
 
-    def in_traverse(self, k: int, axis: int) -> bool:
-        return self.rate[min(k, len(self.rate) - 1), axis] != 0.0
-
 
 class ReversalLearning:
     """Iterative learning of the feedforward around each reversal, per axis and direction.
