@@ -1,55 +1,214 @@
-"""The task engine of the multi-run commands: tasks over worker processes, results as they finish.
+"""The task engine of every multi-run command: Dask distributed, locally or on a cluster.
 
-``twin sweep`` and ``twin bode`` hand it their cases; a task is ``fn(task)`` with a
-top-level (picklable) ``fn``.  Workers are *spawned* (not forked), so each starts with its
-own MuJoCo and GL state.
+``twin sweep``, ``twin montecarlo``, ``twin bode``, ``twin reproduce``, ``twin tradeoff``,
+``twin drift`` and ``twin stability`` hand it their cases; a task is ``fn(task)`` with a
+top-level (picklable) ``fn``.  Where the cases go:
+
+- ``scheduler`` given (``--scheduler tcp://HOST:PORT``), or ``DASK_SCHEDULER_ADDRESS`` set:
+  to that existing Dask cluster.  Its workers need ``twin`` installed (the same version)
+  and, for rendered-camera cases, ``MUJOCO_GL=egl`` or ``osmesa``.
+- otherwise, ``workers > 1``: a Dask ``LocalCluster`` of ``workers`` single-threaded
+  worker processes, started here and closed at the end (nothing to set up).  Its workers
+  are spawned, not forked, so each has its own MuJoCo and GL state.
+- otherwise: one after another in this process (``--workers 1``).
+
+The three give the same results: a case's result depends only on its task.  Results come
+back as they finish.
+
+While a pool is open, SIGTERM is turned into :class:`Terminated` (a ``KeyboardInterrupt``)
+so the caller's ``with`` block unwinds as on Ctrl-C: the cluster's futures are cancelled,
+the local cluster's worker processes are ended, and the caller keeps what had finished.
+(Before, SIGTERM killed only the parent and left its pool's workers running, holding the
+caller's pipes.)  Dask's own worker processes also exit when their parent dies outright
+(SIGKILL), through the pipe each one watches.
 """
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor, as_completed
+import logging
+import os
+import signal
+import threading
+import time
 
-__all__ = ["Pool"]
+from ..errors import UsageError
+
+__all__ = ["Pool", "Terminated", "scheduler_address", "add_engine_arguments", "pool_from_args", "SCHEDULER_ENV"]
+
+SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
+CONNECT_TIMEOUT_S = 10.0
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM while a pool was open: unwinds like Ctrl-C."""
+
+
+def scheduler_address(given: str | None = None) -> str | None:
+    """The cluster to use: ``given``, else ``$DASK_SCHEDULER_ADDRESS``, else None (local)."""
+    addr = (given or os.environ.get(SCHEDULER_ENV) or "").strip()
+    if not addr:
+        return None
+    where = "--scheduler" if given else SCHEDULER_ENV
+    if "://" not in addr or not addr.split("://", 1)[1]:
+        raise UsageError(f"{where} {addr!r}: expected a Dask scheduler address like tcp://HOST:PORT")
+    return addr
+
+
+def add_engine_arguments(q, workers_default: int | None = 2) -> None:
+    """``--workers N`` and ``--scheduler ADDRESS`` for a multi-run command."""
+    default = "every core" if workers_default is None else str(workers_default)
+    q.add_argument("--workers", type=int, default=workers_default,
+                   help=f"local worker processes (default {default}; 1 = in this process); "
+                        "ignored with --scheduler")
+    q.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
+                   help=f"send the cases to this Dask cluster (default ${SCHEDULER_ENV}, else run locally)")
+
+
+def pool_from_args(args, default_workers: int | None = None) -> "Pool":
+    """The pool ``--workers`` / ``--scheduler`` ask for (a bad value: exit 2); default: every core."""
+    workers = args.workers if args.workers is not None else (default_workers or os.cpu_count() or 1)
+    if workers < 1:
+        raise UsageError(f"--workers {workers}: at least 1")
+    return Pool(workers, getattr(args, "scheduler", None))
 
 
 class Pool:
-    """Tasks over ``workers`` spawned processes (in this process when 1), results as they finish.
+    """Tasks over a Dask cluster (or in this process), results as they finish.
 
-    Leaving the ``with`` block on an exception (Ctrl-C) ends the pool's own workers at
-    once instead of letting them finish the tasks they had queued.
+    Parameters
+    ----------
+    workers : int
+        Local worker processes; 1 runs the tasks here.  Ignored when a scheduler is used.
+    scheduler : str, optional
+        A Dask scheduler address; default ``$DASK_SCHEDULER_ADDRESS``; None: local.
+
+    Use it as a context manager.  Leaving the block on an exception (Ctrl-C, SIGTERM)
+    cancels what was still queued and ends the local cluster's workers at once.
     """
 
-    def __init__(self, workers: int):
-        self.workers = int(workers)
-        self._ex = None
+    def __init__(self, workers: int = 1, scheduler: str | None = None):
+        self.workers = max(1, int(workers))
+        self.address = scheduler_address(scheduler)
+        self._client = self._cluster = None
+        self._futures = []
+        self._old_term = None
+
+    # -- what the pool runs on -----------------------------------------------------------
+
+    @property
+    def remote(self) -> bool:
+        return self.address is not None
+
+    def describe(self, n_tasks: int | None = None) -> str:
+        """One phrase for the start-up line: where the cases run."""
+        if self.remote:
+            return f"Dask cluster {self.address}"
+        n = self.workers if n_tasks is None else min(self.workers, max(1, n_tasks))
+        return "this process" if n <= 1 else f"{n} local Dask workers"
+
+    def connect(self) -> None:
+        """Reach the cluster now (so a wrong address fails before any work), if there is one."""
+        if self.remote and self._client is None:
+            from distributed import Client  # noqa: PLC0415 - only multi-run commands pay for it
+            try:
+                self._client = Client(self.address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+            except (OSError, TimeoutError) as exc:
+                raise UsageError(f"{self.address}: no Dask scheduler answers there ({type(exc).__name__}); start "
+                                 "one with `dask scheduler` and `dask worker ADDRESS`, or leave --scheduler "
+                                 f"and ${SCHEDULER_ENV} unset to run locally") from None
+            if not self._client.scheduler_info().get("workers"):
+                import sys  # noqa: PLC0415
+                print(f"twin: warning: the Dask cluster at {self.address} has no workers yet; the cases wait "
+                      "for one", file=sys.stderr)
+
+    def _local_client(self, n: int):
+        from distributed import Client, LocalCluster  # noqa: PLC0415
+        self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                     silence_logs=logging.ERROR, scheduler_port=0)
+        self._client = Client(self._cluster, set_as_default=False)
+
+    # -- running -------------------------------------------------------------------------
 
     def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            self._old_term = signal.signal(signal.SIGTERM, _raise_terminated)
         return self
 
-    def map_unordered(self, fn, tasks):
+    def as_completed(self, fn, tasks, failed=None):
+        """``(position, fn(task))`` for every task, in the order they finish.
+
+        ``failed(task, exc) -> result``: what to yield for a task the engine itself lost
+        (its worker died every time it was tried); default: raise.
+        """
         tasks = list(tasks)
-        if self.workers <= 1 or len(tasks) <= 1:
-            for t in tasks:
-                yield fn(t)
+        if not tasks:
             return
-        import multiprocessing  # noqa: PLC0415
-        self._ex = ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)),
-                                       mp_context=multiprocessing.get_context("spawn"))
-        for fut in as_completed([self._ex.submit(fn, t) for t in tasks]):
-            yield fut.result()
+        if not self.remote and (self.workers <= 1 or len(tasks) <= 1):
+            for i, t in enumerate(tasks):
+                yield i, fn(t)
+            return
+        if self._client is None:
+            if self.remote:
+                self.connect()
+            else:
+                self._local_client(min(self.workers, len(tasks)))
+        from distributed import as_completed  # noqa: PLC0415
+        # submission order is the scheduler's priority order: callers put long cases first
+        self._futures = [self._client.submit(fn, t, pure=False) for t in tasks]
+        position = {f.key: i for i, f in enumerate(self._futures)}
+        for fut in as_completed(self._futures, loop=self._client.loop):
+            i = position[fut.key]
+            try:
+                value = fut.result()
+            except Exception as exc:  # noqa: BLE001 - a lost worker, reported per task
+                if failed is None:
+                    raise
+                value = failed(tasks[i], exc)
+            fut.release()
+            yield i, value
+
+    def map_unordered(self, fn, tasks, failed=None):
+        """``fn(task)`` for every task, in the order they finish."""
+        for _, value in self.as_completed(fn, tasks, failed):
+            yield value
+
+    def map(self, fn, tasks, progress=None) -> list:
+        """``[fn(task) for task in tasks]`` in task order; ``progress()`` after each one finishes."""
+        tasks = list(tasks)
+        out = [None] * len(tasks)
+        for i, value in self.as_completed(fn, tasks):
+            out[i] = value
+            if progress is not None:
+                progress()
+        return out
 
     def __exit__(self, exc_type, exc, tb):
-        ex, self._ex = self._ex, None
-        if ex is None:
-            return False
-        if exc_type is None:
-            ex.shutdown(wait=True)
-            return False
-        procs = list((getattr(ex, "_processes", None) or {}).values())
-        ex.shutdown(wait=False, cancel_futures=True)
-        for p in procs:             # this pool's own workers, by handle
-            if p.is_alive():
-                p.terminate()
-        for p in procs:
-            p.join(timeout=5)
+        try:
+            self._close(cancel=exc_type is not None)
+        finally:
+            if self._old_term is not None:
+                signal.signal(signal.SIGTERM, self._old_term)
+                self._old_term = None
         return False
+
+    def _close(self, cancel: bool) -> None:
+        client, cluster, futures = self._client, self._cluster, self._futures
+        self._client = self._cluster = None
+        self._futures = []
+        if client is None:
+            return
+        # SIGTERM again while closing must not cut the close short
+        if self._old_term is not None:
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        t0 = time.monotonic()
+        try:
+            if cancel and futures:
+                client.cancel(futures, force=True)   # nothing of ours left queued on a shared cluster
+        finally:
+            client.close(timeout=CONNECT_TIMEOUT_S)
+            if cluster is not None:
+                cluster.close(timeout=max(1.0, CONNECT_TIMEOUT_S - (time.monotonic() - t0)))
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated(f"signal {signum}")
