@@ -128,5 +128,5 @@ def test_a_test_that_fails_inside_leaves_no_cluster_running(tmp_path):
         with loopback_cluster(tmp_path, n_workers=1) as address:
             held += [psutil.Process(p) for p in _pids_of(address)]
             raise RuntimeError("the test failed")
+    # the worker processes that ran the cases (the scheduler and the `dask worker` parents: checked in _end)
     assert held and not [p for p in held if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
-    assert not list(psutil.Process().children(recursive=True))     # no scheduler, no worker, no nanny
