@@ -148,11 +148,9 @@ def run_drift(s, kp2_values=None, baseline: bool = True, workers: int = 1) -> li
     if baseline and change_time(s) is not None:
         cases += [(s, k, False, f"{'no corrector' if k == 0 else f'Kp2 = {k:g}'}, plant unchanged")
                   for k in kp2_values]
-    if workers > 1 and len(cases) > 1:
-        from concurrent.futures import ProcessPoolExecutor  # noqa: PLC0415
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            return list(ex.map(_case, cases))
-    return [_case(c) for c in cases]
+    from .engine import Pool  # noqa: PLC0415
+    with Pool(workers) as pool:
+        return pool.map(_case, cases)
 
 
 def _case(c) -> DriftRun:

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from ...errors import UsageError
+from ..engine import add_engine_arguments, pool_from_args
 from .curve import bode
 from .dwell import MAX_WINDOW_S, MIN_PERIODS, SETTLE_S, SETUPS, parse_frequencies, setup_scenario
 from .report import format_table, plot_bode, write_csv
@@ -29,7 +30,7 @@ def add_arguments(q, scenario_args) -> None:
     q.add_argument("--settle-s", type=float, default=SETTLE_S, help="settling before each dwell's window")
     q.add_argument("--min-periods", type=int, default=MIN_PERIODS, help="periods measured at least")
     q.add_argument("--max-window-s", type=float, default=MAX_WINDOW_S, help="longest measuring window")
-    q.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    add_engine_arguments(q, workers_default=2)
     q.add_argument("--out", metavar="DIR", help="output folder (default results/bode-SCENARIO)")
 
 
@@ -45,8 +46,9 @@ def run_command(args) -> int:
         raise UsageError(f"--path-prediction {args.path_prediction!r}: allowed {', '.join(PATH_PREDICTIONS)}")
     if not 0 < args.amplitude_mm <= 50:
         raise UsageError(f"--amplitude-mm {args.amplitude_mm:g}: allowed above 0 up to 50")
-    if args.settle_s < 0 or args.min_periods < 1 or args.max_window_s <= 0 or args.workers < 1:
-        raise UsageError("--settle-s >= 0, --min-periods >= 1, --max-window-s > 0 and --workers >= 1")
+    if args.settle_s < 0 or args.min_periods < 1 or args.max_window_s <= 0:
+        raise UsageError("--settle-s >= 0, --min-periods >= 1 and --max-window-s > 0")
+    pool = pool_from_args(args)
     if max(freqs) * base.control_period_s > 0.25:
         raise UsageError(f"--frequencies: at most {0.25 / base.control_period_s:g} Hz (four control cycles a period)")
     out = Path(args.out) if args.out else Path("results") / f"bode-{base.name}"
@@ -55,8 +57,9 @@ def run_command(args) -> int:
     for name in setups:
         setup_scenario(base, name, args.camera, args.delay_ms, args.interval_cycles, args.path_prediction,
                        args.corrector_gain)
-    curves = bode(base, setups, freqs, args.amplitude_mm, args.camera, args.workers, True, args.delay_ms,
-                  args.interval_cycles, args.path_prediction, args.corrector_gain,
+    pool.connect()
+    curves = bode(base, setups, freqs, args.amplitude_mm, args.camera, pool.workers, True, args.delay_ms,
+                  args.interval_cycles, args.path_prediction, args.corrector_gain, scheduler=pool.address,
                   settle_s=args.settle_s, min_periods=args.min_periods, max_window_s=args.max_window_s)
     out.mkdir(parents=True, exist_ok=True)
     print(format_table(curves, args.amplitude_mm))

@@ -109,12 +109,12 @@ def _bw_text(curve: BodeCurve) -> str:
 def bode(base, setups=SETUPS, frequencies=None, amplitude_mm: float = 1.0, camera: bool = False,
          workers: int = 2, progress: bool = True, delay_ms: float = 100.0, interval_cycles: int = 50,
          path_prediction: str = "interp2", corrector_gain: float = 1.0, warn: bool = True,
-         **plan) -> list[BodeCurve]:
+         scheduler: str | None = None, **plan) -> list[BodeCurve]:
     """Sine-dwell every frequency under every set-up; one :class:`BodeCurve` per set-up.
 
     Every dwell's scenario is built (and so validated) before any runs.  With
-    ``workers > 1`` dwells run in a process pool (spawned, so no GL context is shared),
-    longest first.  Ctrl-C stops the sweep: the curves keep the dwells already finished
+    ``workers > 1`` (or a ``scheduler``) dwells run on the task engine
+    (:mod:`twin.analyses.engine`: spawned workers, so no GL context is shared), longest first.  Ctrl-C stops the sweep: the curves keep the dwells already finished
     and are marked ``interrupted``.
     """
     freqs = frequencies or default_frequencies()
@@ -148,7 +148,7 @@ def bode(base, setups=SETUPS, frequencies=None, amplitude_mm: float = 1.0, camer
 
     from ..engine import Pool  # noqa: PLC0415
     try:
-        with Pool(workers) as pool:
+        with Pool(workers, scheduler) as pool:
             for p in pool.map_unordered(run_dwell, tasks):
                 take(p)
     except KeyboardInterrupt:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -87,7 +86,8 @@ def _progress(total: int, enabled: bool):
 
 def reproduce(tables=None, out_dir: str | Path | None = "results/reproduce", workers: int = 2,
               duration_s: float | None = None, noise: str = "recording",
-              corrector_gain: float = CORRECTOR_GAIN_V_PER_MM, progress: bool = True) -> ReproduceResult:
+              corrector_gain: float = CORRECTOR_GAIN_V_PER_MM, progress: bool = True,
+              scheduler: str | None = None) -> ReproduceResult:
     """Re-run the simulation tables and compare them with the published numbers.
 
     Parameters
@@ -97,7 +97,9 @@ def reproduce(tables=None, out_dir: str | Path | None = "results/reproduce", wor
     out_dir : path or None
         Where the per-table CSV and PNG, ``reproduce.csv`` and ``trends.json`` go (None: nowhere).
     workers : int
-        Processes running cells in parallel (1: in this process).
+        Local worker processes running cells in parallel (1: in this process).
+    scheduler : str, optional
+        A Dask scheduler address to send the cells to (see :mod:`twin.analyses.engine`).
     duration_s : float
         Simulated time per cell (default 20 s = four periods of the sine).
     noise : "recording" or "sensor"
@@ -116,19 +118,10 @@ def reproduce(tables=None, out_dir: str | Path | None = "results/reproduce", wor
     rows = published_rows(tables)
     keys = sorted({(r["delay_ms"], r["interval_cycles"], r["method"]) for r in rows})
     cases = [(d, i, m, duration_s, noise, corrector_gain) for d, i, m in keys]
-    results: dict = {}
     bar = _progress(len(cases), progress)
-    if workers > 1 and len(cases) > 1:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            for key, res in zip(keys, ex.map(run_case, cases)):
-                results[key] = res
-                if bar:
-                    bar.update()
-    else:
-        for key, case in zip(keys, cases):
-            results[key] = run_case(case)
-            if bar:
-                bar.update()
+    from ..engine import Pool  # noqa: PLC0415
+    with Pool(workers, scheduler) as pool:
+        results = dict(zip(keys, pool.map(run_case, cases, progress=bar.update if bar else None)))
     if bar:
         bar.close()
     for r in rows:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from ..engine import add_engine_arguments, pool_from_args
 from .cases import reproduce
 from .report import format_report
 
@@ -12,13 +13,14 @@ __all__ = ["cli_main", "add_arguments", "run_command"]
 
 
 def cli_main(tables=None, out_dir: str | Path = "results/reproduce", workers: int = 2,
-             duration_s: float | None = None, noise: str = "recording", stream=None) -> int:
+             duration_s: float | None = None, noise: str = "recording", stream=None,
+             scheduler: str | None = None) -> int:
     """What ``twin reproduce [TABLE ...] [--out DIR]`` runs: prints the report, writes the files.
 
     Returns the exit status (0; bad table names raise :class:`~twin.errors.UsageError`).
     """
     stream = stream or sys.stdout
-    result = reproduce(tables, out_dir, workers=workers, duration_s=duration_s, noise=noise)
+    result = reproduce(tables, out_dir, workers=workers, duration_s=duration_s, noise=noise, scheduler=scheduler)
     print(format_report(result, tables or None), file=stream)
     print(f"\nwrote {len(result.files)} files to {out_dir}", file=stream)
     return 0
@@ -27,9 +29,12 @@ def cli_main(tables=None, out_dir: str | Path = "results/reproduce", workers: in
 def add_arguments(q, scenario_args) -> None:
     q.add_argument("tables", nargs="*", metavar="TABLE", help="e.g. 5-1 6-9 (default: every simulation table)")
     q.add_argument("--out", default="results/reproduce", metavar="DIR")
-    q.add_argument("--workers", type=int, default=2)
+    add_engine_arguments(q, workers_default=2)
     q.add_argument("--duration-s", type=float, default=None, help="simulated time per cell")
 
 
 def run_command(args) -> int:
-    return cli_main(args.tables or None, args.out, workers=args.workers, duration_s=args.duration_s)
+    pool = pool_from_args(args)
+    pool.connect()
+    return cli_main(args.tables or None, args.out, workers=pool.workers, duration_s=args.duration_s,
+                    scheduler=pool.address)

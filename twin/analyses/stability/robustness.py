@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -33,9 +32,10 @@ ROBUSTNESS_CONTROLLERS = {"smith (zoh)": ("zoh", 0.0), "zoh_m (Kp2 1)": ("zoh", 
                           "interp2_m (Kp2 1)": ("interp2", 1.0)}
 
 
-def _rho_case(args):
-    setup, g, t = args
-    return spectral_radius(setup.with_(model=mismatched_model(setup.plant, g, t)))
+def _rho_row(args):
+    """rho along one row of the map (one time-constant ratio, every gain ratio): one task."""
+    setup, gains, t = args
+    return [spectral_radius(setup.with_(model=mismatched_model(setup.plant, g, t))) for g in gains]
 
 
 def robustness_map(setup: LoopSetup = DEFAULT_SETUP, controllers: dict | None = None,
@@ -53,25 +53,17 @@ def robustness_map(setup: LoopSetup = DEFAULT_SETUP, controllers: dict | None = 
     for label, (pp, kp2) in controllers.items():
         s = setup.with_(path_prediction=pp, kp2=kp2)
         for i, t in enumerate(taus):
-            for j, g in enumerate(gains):
-                cases.append((s, float(g), float(t)))
-                keys.append((label, i, j))
+            cases.append((s, [float(g) for g in gains], float(t)))
+            keys.append((label, i))
     bar = None
     if progress:
         from ...progress import progress_bar  # noqa: PLC0415
-        bar = progress_bar(len(cases), "robustness", "case")
+        bar = progress_bar(len(cases), "robustness", "row")
     rho = {label: np.full((len(taus), len(gains)), np.nan) for label in controllers}
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            for key, r in zip(keys, ex.map(_rho_case, cases, chunksize=4)):
-                rho[key[0]][key[1], key[2]] = r
-                if bar:
-                    bar.update()
-    else:
-        for key, case in zip(keys, cases):
-            rho[key[0]][key[1], key[2]] = _rho_case(case)
-            if bar:
-                bar.update()
+    from ..engine import Pool  # noqa: PLC0415
+    with Pool(workers) as pool:
+        for (label, i), row in zip(keys, pool.map(_rho_row, cases, progress=bar.update if bar else None)):
+            rho[label][i, :] = row
     if bar:
         bar.close()
     tol = {}

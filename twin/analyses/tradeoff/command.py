@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..engine import add_engine_arguments, pool_from_args
 from .points import DEFAULT_NS, TimingModel, TradeoffResult, camera_check, run_tradeoff, tradeoff_scenario
 from .vision_error import camera_accuracies
 
@@ -98,7 +99,7 @@ def add_arguments(q, scenario_args) -> None:
     q.add_argument("--seeds", type=int, default=3, help="noise seeds per point")
     q.add_argument("--duration-s", type=float, default=None, help="simulated time per run (default the scenario's)")
     q.add_argument("--camera", action="store_true", help="re-run the scenario camera's optimum with the rendered camera")
-    q.add_argument("--workers", type=int, default=2)
+    add_engine_arguments(q, workers_default=2)
     q.add_argument("--out", metavar="DIR", help="output folder (default results/tradeoff-SCENARIO)")
 
 
@@ -114,6 +115,8 @@ def run_command(args) -> int:
     if not ns or ns[0] < 1:
         raise UsageError("--n: frames averaged must be >= 1")
     timing = TimingModel(args.base_ms, args.frame_ms)
+    pool = pool_from_args(args)
+    pool.connect()
     out = Path(args.out) if args.out else Path("results") / f"tradeoff-{s.name}"
     out.mkdir(parents=True, exist_ok=True)
     print(f"twin tradeoff {s.name}: {timing.describe()}")
@@ -122,8 +125,8 @@ def run_command(args) -> int:
         meas = ", ".join(f"N={n}: {v:.3f}" for n, v in c.measured)
         print(f"  {c.label:18s} sigma(N)^2 = {c.sigma_sys_um:.3f}^2 + {c.sigma_rand_um:.3f}^2 / N um per axis"
               f" ({c.source}{'; measured ' + meas if meas else ''})")
-    res = run_tradeoff(s, ns, cams, timing, seeds=args.seeds, duration_s=args.duration_s, workers=args.workers,
-                       progress=True)
+    res = run_tradeoff(s, ns, cams, timing, seeds=args.seeds, duration_s=args.duration_s, workers=pool.workers,
+                       progress=True, scheduler=pool.address)
     for note in res.notes:
         print(f"  note: {note}")
     head = f"  {'N':>3s} {'T ms':>6s} {'rho':>7s} {'pred um':>8s}" + "".join(f" | {c.label[:18]:>18s} vis/total" for c in cams)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -95,7 +94,7 @@ class TradeoffResult:
 
 def run_tradeoff(s, ns=DEFAULT_NS, cameras: list[CameraAccuracy] | None = None,
                  timing: TimingModel = TimingModel(), seeds: int = 3, duration_s: float | None = None,
-                 workers: int = 2, progress: bool = False) -> TradeoffResult:
+                 workers: int = 2, progress: bool = False, scheduler: str | None = None) -> TradeoffResult:
     """Sweep N for each camera; prediction, vision and total error; the optimum per camera."""
     s, notes = tradeoff_scenario(s)
     if cameras is None:
@@ -113,18 +112,9 @@ def run_tradeoff(s, ns=DEFAULT_NS, cameras: list[CameraAccuracy] | None = None,
     if progress:
         from ...progress import progress_bar  # noqa: PLC0415
         bar = progress_bar(len(jobs), "tradeoff", "run")
-    results = []
-    if workers > 1 and len(jobs) > 1:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            for r in ex.map(_run_point, jobs):
-                results.append(r)
-                if bar:
-                    bar.update()
-    else:
-        for job in jobs:
-            results.append(_run_point(job))
-            if bar:
-                bar.update()
+    from ..engine import Pool  # noqa: PLC0415
+    with Pool(workers, scheduler) as pool:
+        results = pool.map(_run_point, jobs, progress=bar.update if bar else None)
     if bar:
         bar.close()
     pred = np.full(len(ns), np.nan)
