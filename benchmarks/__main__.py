@@ -2,7 +2,7 @@
 
 import importlib
 
-for name in ("bench_loop", "bench_camera"):
+for name in ("bench_loop", "bench_camera", "bench_engine"):
     try:
         mod = importlib.import_module(f"benchmarks.{name}")
     except ImportError as exc:
