@@ -149,3 +149,17 @@ def test_the_environment_names_the_cluster(monkeypatch):
     assert Pool(2, "tcp://10.0.0.2:8786").address == "tcp://10.0.0.2:8786"    # the flag wins
     monkeypatch.delenv("DASK_SCHEDULER_ADDRESS")
     assert Pool(1).describe() == "this process" and Pool(4).describe(3) == "3 local Dask workers"
+
+
+def _dies_on_2(x):
+    if x == 2:
+        os._exit(3)                                   # the worker process itself dies (a crash, OOM)
+    return x
+
+
+def test_a_case_that_kills_its_worker_is_reported_and_the_others_kept():
+    import dask
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):    # give up at the first death
+        with Pool(2) as p:
+            got = dict(p.as_completed(_dies_on_2, [0, 1, 2, 3], failed=lambda t, exc: f"lost {t}"))
+    assert got == {0: 0, 1: 1, 2: "lost 2", 3: 3}

@@ -1,6 +1,6 @@
 """The analyses: one module (or small package) per ``twin`` command, each built on runs.
 
-compare, reproduce, identify, lubrication, bode, aliasing, sweep, stability, tradeoff,
+compare, reproduce, identify, lubrication, bode, aliasing, sweep, montecarlo, stability, tradeoff,
 drift, accuracy (``python -m twin.analyses.accuracy``); :mod:`~twin.analyses.engine` runs
 their cases in parallel and :mod:`~twin.analyses.plotting` is their matplotlib plumbing.
 

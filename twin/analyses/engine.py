@@ -38,6 +38,20 @@ __all__ = ["Pool", "Terminated", "scheduler_address", "add_engine_arguments", "p
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
 CONNECT_TIMEOUT_S = 10.0
 
+#: the local cluster's settings.  Its housekeeping costs CPU the cases then lack: idle, with
+#: Dask's defaults, the scheduler and nannies in this process took 0.047 of a core and each
+#: worker 0.034 (the statistical profiler every 10 ms, memory and system monitors every
+#: 100-500 ms), 6 % of a 2-core machine; with these 0.020 and 0.008.  One task per worker
+#: thread at a time (saturation 1.0): no case waits queued behind another on a busy worker
+#: while a free one idles at the end.
+LOCAL_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.admin.tick.interval": "100ms",
+    "distributed.scheduler.worker-saturation": 1.0,
+}
+
 
 class Terminated(KeyboardInterrupt):
     """SIGTERM while a pool was open: unwinds like Ctrl-C."""
@@ -122,10 +136,12 @@ class Pool:
                       "for one", file=sys.stderr)
 
     def _local_client(self, n: int):
+        import dask  # noqa: PLC0415
         from distributed import Client, LocalCluster  # noqa: PLC0415
-        self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                     silence_logs=logging.ERROR, scheduler_port=0)
-        self._client = Client(self._cluster, set_as_default=False)
+        with dask.config.set(LOCAL_CONFIG):        # read as the scheduler, nannies and workers start
+            self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                         silence_logs=logging.ERROR, scheduler_port=0)
+            self._client = Client(self._cluster, set_as_default=False)
 
     # -- running -------------------------------------------------------------------------
 
@@ -195,17 +211,18 @@ class Pool:
         client, cluster, futures = self._client, self._cluster, self._futures
         self._client = self._cluster = None
         self._futures = []
-        if client is None:
+        if client is None and cluster is None:
             return
         # SIGTERM again while closing must not cut the close short
         if self._old_term is not None:
             signal.signal(signal.SIGTERM, signal.SIG_IGN)
         t0 = time.monotonic()
         try:
-            if cancel and futures:
+            if cancel and futures and client is not None:
                 client.cancel(futures, force=True)   # nothing of ours left queued on a shared cluster
         finally:
-            client.close(timeout=CONNECT_TIMEOUT_S)
+            if client is not None:
+                client.close(timeout=CONNECT_TIMEOUT_S)
             if cluster is not None:
                 cluster.close(timeout=max(1.0, CONNECT_TIMEOUT_S - (time.monotonic() - t0)))
 
