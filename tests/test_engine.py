@@ -161,5 +161,10 @@ def test_a_case_that_kills_its_worker_is_reported_and_the_others_kept():
     import dask
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):    # give up at the first death
         with Pool(2) as p:
-            got = dict(p.as_completed(_dies_on_2, [0, 1, 2, 3], failed=lambda t, exc: f"lost {t}"))
-    assert got == {0: 0, 1: 1, 2: "lost 2", 3: 3}
+            tasks = [2, 0, 1, 3]
+            got = dict(p.as_completed(_dies_on_2, tasks, failed=lambda t, exc: f"lost {t}"))
+    # the fatal case is reported; with no retries a case queued on the same worker may go with
+    # it, reported the same way; the other worker's cases come back with their values
+    assert sorted(got) == [0, 1, 2, 3] and got[0] == "lost 2"
+    assert all(got[i] in (t, f"lost {t}") for i, t in enumerate(tasks))
+    assert sum(got[i] == t for i, t in enumerate(tasks)) >= 2
