@@ -25,11 +25,11 @@ caller's pipes.)  Dask's own worker processes also exit when their parent dies o
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import signal
 import threading
-import time
 
 from ..errors import UsageError
 
@@ -37,6 +37,7 @@ __all__ = ["Pool", "Terminated", "scheduler_address", "add_engine_arguments", "p
 
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
 CONNECT_TIMEOUT_S = 10.0
+CLOSE_TIMEOUT_S = 30.0
 
 #: the local cluster's settings.  Its housekeeping costs CPU the cases then lack: idle, with
 #: Dask's defaults, the scheduler and nannies in this process took 0.047 of a core and each
@@ -139,8 +140,10 @@ class Pool:
         import dask  # noqa: PLC0415
         from distributed import Client, LocalCluster  # noqa: PLC0415
         with dask.config.set(LOCAL_CONFIG):        # read as the scheduler, nannies and workers start
+            # no dashboard; its bare HTTP server on a free port, not 8787 (which another may hold)
             self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                         silence_logs=logging.ERROR, scheduler_port=0)
+                                         silence_logs=logging.ERROR, scheduler_port=0,
+                                         scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
             self._client = Client(self._cluster, set_as_default=False)
 
     # -- running -------------------------------------------------------------------------
@@ -216,15 +219,32 @@ class Pool:
         # SIGTERM again while closing must not cut the close short
         if self._old_term is not None:
             signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        t0 = time.monotonic()
-        try:
+        own = _worker_processes(cluster)
+        # the results are in: a slow or failed close (a loaded machine, a worker being
+        # restarted) must not fail the command; our own workers are then ended by handle
+        with contextlib.suppress(Exception):
             if cancel and futures and client is not None:
                 client.cancel(futures, force=True)   # nothing of ours left queued on a shared cluster
-        finally:
+        with contextlib.suppress(Exception):
             if client is not None:
                 client.close(timeout=CONNECT_TIMEOUT_S)
+        with contextlib.suppress(Exception):
             if cluster is not None:
-                cluster.close(timeout=max(1.0, CONNECT_TIMEOUT_S - (time.monotonic() - t0)))
+                cluster.close(timeout=CLOSE_TIMEOUT_S)
+        for proc in own:
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout=5)
+
+
+def _worker_processes(cluster) -> list:
+    """The local cluster's worker processes (multiprocessing handles), to end them if closing fails."""
+    out = []
+    for nanny in getattr(cluster, "workers", {}).values() if cluster is not None else ():
+        proc = getattr(getattr(getattr(nanny, "process", None), "process", None), "_process", None)
+        if proc is not None:
+            out.append(proc)
+    return out
 
 
 def _raise_terminated(signum, frame):
