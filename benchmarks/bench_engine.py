@@ -14,10 +14,12 @@ the last one written, cluster start and shutdown included); the set-up before it
 is what the engine costs beyond perfect division over the workers: starting the local
 cluster and its worker processes (each imports twin and MuJoCo), sending cases and
 results, and the tail where one worker has finished and the other is still running.
-The two CSVs must be the same bytes.  The machine's load average is printed beside: on a
-shared machine other work slows the parallel run more than the serial one (with L other
-busy processes on 2 cores, one process gets 2/(L+1) of a core and two get 4/(L+2), so
-even a free engine shows 2(L+1)/(L+2) instead of 2x).  The CPU seconds of all the
+The two CSVs must be the same bytes.  The machine's load average is printed beside: the
+wall-clock ratio means something only on an otherwise idle machine.  Under Linux's
+autogroup scheduling (``/proc/sys/kernel/sched_autogroup_enabled``) the CPU is shared
+between sessions first, so while other sessions keep the cores busy this command's
+session gets the same share whether it runs one process or three, and no engine can
+divide the wall time by its workers.  The CPU seconds of all the
 processes (this one and the ended workers) are printed too: their ratio is the engine's
 extra work, which other load barely moves.
 """
