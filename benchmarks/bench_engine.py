@@ -59,6 +59,29 @@ def study_argv(samples: int, duration_s: float = DURATION_S) -> list[str]:
     return argv
 
 
+def idle_cost(seconds: float = 10.0, workers: int = 2) -> dict:
+    """CPU the local cluster's housekeeping takes while no case runs (cores: CPU s per s)."""
+    import time  # noqa: PLC0415
+
+    import psutil  # noqa: PLC0415 - comes with distributed
+
+    from twin.analyses.engine import Pool  # noqa: PLC0415
+    with Pool(workers) as pool:
+        pool._local_client(workers)
+        pool._client.submit(sum, [1], pure=False).result()      # started and connected
+        me, kids = psutil.Process(), psutil.Process().children()
+        time.sleep(2.0)
+
+        def used(p):
+            t = p.cpu_times()
+            return t.user + t.system
+        a, ka = used(me), [used(k) for k in kids]
+        time.sleep(seconds)
+        b, kb = used(me), [used(k) for k in kids]
+    return {"this_process": (b - a) / seconds, "workers": sorted(((y - x) / seconds for x, y in zip(ka, kb)),
+                                                                  reverse=True)[:workers]}
+
+
 def measure(samples: int = 10, out: Path | None = None, workers: int = 2, duration_s: float = DURATION_S) -> dict:
     out = Path(out) if out else Path(tempfile.mkdtemp(prefix="bench-engine-"))
     runs = {}
@@ -87,7 +110,11 @@ def main(argv=None) -> dict:
     p.add_argument("--duration-s", type=float, default=DURATION_S, help=f"simulated time per case (default {DURATION_S:g})")
     p.add_argument("--out", default=None, help="keep both studies here (default a temporary folder)")
     a = p.parse_args(argv)
+    idle = idle_cost()
+    print(f"engine housekeeping, idle: {idle['this_process']:.3f} of a core here (scheduler, nannies), "
+          + ", ".join(f"{w:.3f}" for w in idle["workers"]) + " in the workers")
     r = measure(a.samples, a.out, duration_s=a.duration_s)
+    r["idle"] = idle
     print(f"engine: {r['samples']} as-built machines x {SETUPS} = {r['cases']} cases (emulated vision, "
           f"{a.duration_s:g} s each)")
     for name, run in r["runs"].items():
