@@ -29,6 +29,7 @@ import contextlib
 import logging
 import os
 import signal
+import sys
 import threading
 
 from ..errors import UsageError
@@ -132,7 +133,6 @@ class Pool:
                                  "one with `dask scheduler` and `dask worker ADDRESS`, or leave --scheduler "
                                  f"and ${SCHEDULER_ENV} unset to run locally") from None
             if not self._client.scheduler_info().get("workers"):
-                import sys  # noqa: PLC0415
                 print(f"twin: warning: the Dask cluster at {self.address} has no workers yet; the cases wait "
                       "for one", file=sys.stderr)
 
