@@ -18,7 +18,8 @@ MAX_LINES = 500
 #: Units on one floor are siblings and do not import each other, except the shared leaves
 #: (single modules), which may import other leaves: the cycle check keeps them ordered.
 FLOORS = [
-    ("leaves", ["twin.errors", "twin.paths", "twin.progress", "twin.lti", "twin.scenario", "twin.trajectories"]),
+    ("leaves", ["twin.errors", "twin.paths", "twin.progress", "twin.lti", "twin.scenario", "twin.toolpath",
+                "twin.trajectories"]),
     ("components", ["twin.machine", "twin.plants", "twin.sensing", "twin.control"]),
     ("sim", ["twin.sim"]),
     ("analyses", ["twin.analyses"]),

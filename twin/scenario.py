@@ -20,6 +20,7 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -36,6 +37,8 @@ __all__ = [
     "SensorConfig",
     "ControllerConfig",
     "PlantConfig",
+    "DriveConfig",
+    "AxesConfig",
     "SCENARIO_DIR",
     "load_scenario",
     "list_scenarios",
@@ -47,6 +50,8 @@ SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
 FRICTION_PRESETS = ("dry", "light", "medium", "heavy")
 PATH_PREDICTIONS = ("zoh", "foh", "soh", "toh", "interp1", "interp2", "interp3")
+#: trajectory.path suffixes read as G-code; ``.csv`` is a table of t_s, x_mm, y_mm
+GCODE_SUFFIXES = (".nc", ".ngc", ".gcode", ".tap", ".cnc")
 
 
 def _f(default, lo=None, hi=None, doc=""):
@@ -64,11 +69,12 @@ class RunConfig:
     seed: int = _f(0, 0, 2**32 - 1, "seed of every random stream in the run")
     warmup_s: float = _f(1.0, 0.0, 3600.0, "start-up excluded from the RMS metrics")
     summary: str = field(default="", metadata={"doc": "one line shown by `twin list`"})
+    name: str = field(default="", metadata={"doc": "the scenario's name in outputs (empty: the file's name)"})
 
 
 @dataclass
 class TrajectoryConfig:
-    kind: str = _c("sine", ("sine", "circle", "ramp", "random", "hold"))
+    kind: str = _c("sine", ("sine", "circle", "ramp", "random", "hold", "file"))
     amplitude_mm: float = _f(1.0, 0.0, 50.0, "sine/ramp/random amplitude (half peak-to-peak)")
     frequency_hz: float = _f(0.2, 0.0, 50.0, "sine/ramp frequency, circle revolutions per second")
     radius_mm: float = _f(10.0, 0.0, 50.0, "circle radius")
@@ -77,6 +83,14 @@ class TrajectoryConfig:
                             metadata={"length": 2, "range": (-50.0, 50.0), "doc": "centre [x, y]"})
     bandwidth_hz: float = _f(0.5, 0.01, 50.0, "random: highest frequency present")
     corner_s: float = _f(0.1, 0.0, 10.0, "ramp: rounding of the reversals")
+    path: str = field(default="", metadata={
+        "doc": "file: a CSV (t_s, x_mm, y_mm) or a G-code program (.nc/.ngc/.gcode/.tap: G0-G3, F in mm/min); "
+               "relative to the scenario file, or to the working folder in --set"})
+    rapid_mm_min: float = _f(1500.0, 1.0, 1e6, "file: G0 traverse rate")
+    max_feed_mm_min: float = _f(1500.0, 1.0, 1e6, "file: the axes' feed limit (F above it is clipped)")
+    acceleration_mm_s2: float = _f(200.0, 0.1, 1e6, "file: path acceleration limit (also centripetal on arcs)")
+    junction_deviation_mm: float = _f(0.01, 0.0, 10.0,
+                                      "file: corner blending: how far a corner's arc may cut it (0: exact stop)")
 
 
 @dataclass
@@ -149,6 +163,33 @@ class PlantConfig:
     kind: str = _c("mujoco", ("mujoco", "transfer-function"))
 
 
+@dataclass
+class DriveConfig:
+    """Motor + screw of each axis (both alike: the predictors hold one model for both)."""
+
+    lead_mm: float = _f(2.0, 0.1, 100.0, "screw lead, mm per revolution")
+    torque_constant_nm_per_a: float = _f(0.064, 1e-4, 10.0, "motor torque constant Kt")
+    back_emf_v_s_per_rad: float = _f(-1.0, -1.0, 10.0, "back-EMF constant Ke (-1: equal to Kt, as in SI units)")
+    resistance_ohm: float = _f(4.0, 0.01, 1000.0, "armature resistance (inductance neglected)")
+    rotor_inertia_kg_m2: float = _f(2.5e-5, 1e-8, 1.0, "rotor + screw + coupling inertia")
+    viscous_nm_s_per_rad: float = _f(2.4e-4, 0.0, 1.0, "bearing viscous loss")
+    voltage_limit_v: float = _f(10.0, 0.1, 1000.0, "amplifier output limit (the PI clips at it too)")
+    nut_friction_scale: float = _f(1.0, 0.0, 100.0, "screw/nut Coulomb friction over the machine.friction "
+                                   "preset's (e.g. a preloaded ballscrew nut's drag torque over a greased leadscrew's)")
+
+
+@dataclass
+class AxesConfig:
+    """What moves on each guideway, [x, y]: X carries the whole Y axis as well."""
+
+    carriage_mass_kg: list = field(default_factory=lambda: [2.0, 1.5], metadata={
+        "length": 2, "range": (0.01, 1000.0), "doc": "carriage plate masses [x, y] (the Y stack rides on X)"})
+    guideway_friction_n: list = field(default_factory=lambda: [1.0, 1.0], metadata={
+        "length": 2, "range": (0.0, 1000.0), "doc": "guideway Coulomb friction [x, y]"})
+    guideway_viscous_n_s_per_m: list = field(default_factory=lambda: [2.0, 2.0], metadata={
+        "length": 2, "range": (0.0, 1e5), "doc": "guideway viscous friction [x, y]"})
+
+
 SECTIONS = {
     "run": RunConfig,
     "trajectory": TrajectoryConfig,
@@ -156,6 +197,8 @@ SECTIONS = {
     "sensor": SensorConfig,
     "controller": ControllerConfig,
     "plant": PlantConfig,
+    "drive": DriveConfig,
+    "axes": AxesConfig,
 }
 
 
@@ -170,6 +213,8 @@ class Scenario:
     sensor: SensorConfig = field(default_factory=SensorConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
+    drive: DriveConfig = field(default_factory=DriveConfig)
+    axes: AxesConfig = field(default_factory=AxesConfig)
 
     @property
     def control_period_s(self) -> float:
@@ -199,6 +244,20 @@ class Scenario:
     def to_dict(self) -> dict:
         return {k: dataclasses.asdict(getattr(self, k)) for k in SECTIONS}
 
+    def to_toml(self, header: str = "") -> str:
+        """The resolved scenario as TOML, every key (overrides applied), ``header`` as comments.
+
+        ``load_scenario`` of the text gives this scenario back, name included.
+
+        >>> s = load_scenario("default", ["sensor.delay_ms=100"])
+        >>> "delay_ms = 100.0" in s.to_toml()
+        True
+        """
+        lines = [f"# {h}".rstrip() for h in header.splitlines()]
+        for sec, values in self.to_dict().items():
+            lines += ["", f"[{sec}]"] + [f"{k} = {_toml_value(v)}" for k, v in values.items()]
+        return "\n".join(lines).lstrip("\n") + "\n"
+
     def replace(self, **sections_overrides: dict) -> "Scenario":
         """A copy with some keys changed: ``s.replace(sensor={"delay_ms": 100})``."""
         raw = self.to_dict()
@@ -207,6 +266,16 @@ class Scenario:
                 raise ScenarioError(f"unknown section [{sec}]: allowed {', '.join(SECTIONS)}")
             raw[sec].update(values)
         return _build(raw, self.name, source="replace()")
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)              # repr round-trips a float exactly
+    if isinstance(v, str):
+        return json.dumps(v)        # a TOML basic string
+    return "[" + ", ".join(_toml_value(x) for x in v) + "]"
 
 
 def list_scenarios() -> list[tuple[str, str]]:
@@ -269,6 +338,9 @@ def load_scenario(name_or_path: str = "default", overrides: list[str] | tuple = 
             raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
         name, source = path.stem, path.name
     raw = {k: dict(v) if isinstance(v, dict) else v for k, v in raw.items()}
+    if source != "defaults" and isinstance(raw.get("trajectory"), dict) and isinstance(raw["trajectory"].get("path"), str):
+        # a part program named in a scenario file sits beside it (an absolute path stays as it is)
+        raw["trajectory"]["path"] = str(path.parent / raw["trajectory"]["path"]) if raw["trajectory"]["path"] else ""
     for text in overrides:
         section, key, value = parse_override(text)
         if section not in SECTIONS:
@@ -294,7 +366,8 @@ def _build(raw: dict, name: str, source: str) -> Scenario:
                 raise ScenarioError(f"unknown key {sec}.{key} ({source}); allowed in [{sec}]: {allowed}")
             kwargs[key] = _check(f"{sec}.{key}", fields[key], value)
         sections[sec] = cls(**kwargs)
-    scenario = Scenario(name=name, **sections)
+    sections["run"].name = sections["run"].name or name      # the name travels with the keys (to_toml)
+    scenario = Scenario(name=sections["run"].name, **sections)
     _check_consistency(scenario)
     return scenario
 
@@ -366,7 +439,25 @@ def _check_schedule(key, value):
     return sorted(out)
 
 
+def _check_trajectory_file(t: TrajectoryConfig):
+    """A file trajectory names a readable CSV or G-code file; its path is made absolute."""
+    if t.kind != "file":
+        return
+    if not t.path:
+        raise ScenarioError('trajectory.kind = "file" needs trajectory.path: a CSV (t_s, x_mm, y_mm) or a G-code '
+                            f"program ({', '.join(GCODE_SUFFIXES)})")
+    p = Path(t.path)
+    if not p.is_file():
+        raise ScenarioError(f"trajectory.path = {t.path!r}: file not found (a path relative to the scenario file, "
+                            "or to the working folder in --set)")
+    if p.suffix.lower() not in (".csv", *GCODE_SUFFIXES):
+        raise ScenarioError(f"trajectory.path = {t.path!r}: unknown kind of file; use .csv (t_s, x_mm, y_mm) or "
+                            f"G-code ({', '.join(GCODE_SUFFIXES)})")
+    t.path = str(p.resolve())
+
+
 def _check_consistency(s: Scenario):
+    _check_trajectory_file(s.trajectory)
     c = s.controller
     linear = c.model in ("eq5.1", "eq5.3", "identified-linear") or (
         c.model == "auto" and s.plant.kind == "transfer-function")

@@ -1,4 +1,4 @@
-"""References known a priori.
+"""References known a priori: the built-in shapes, and your own path (``kind = "file"``).
 
 A :class:`Trajectory` is a vectorised function of time returning planar positions in
 metres (display frame).  Because the whole path is known before the run, controllers may
@@ -35,12 +35,15 @@ class Trajectory:
         The highest frequency the reference contains (for the aliasing check).
     label : str
         Short description for plots.
+    end_s : float, optional
+        When the path ends (a part program); None for the periodic shapes.
     """
 
-    def __init__(self, fn, highest_frequency_hz: float, label: str):
+    def __init__(self, fn, highest_frequency_hz: float, label: str, end_s: float | None = None):
         self._fn = fn
         self.highest_frequency_hz = float(highest_frequency_hz)
         self.label = label
+        self.end_s = end_s
 
     def __call__(self, t) -> np.ndarray:
         t = np.atleast_1d(np.asarray(t, dtype=float))
@@ -99,6 +102,26 @@ def _band_limited_random(cfg: TrajectoryConfig, seed: int):
     return fn, float(freqs.max())
 
 
+#: the table's travel about the display centre the reference may use (the LCD covers +-50 mm)
+TRAVEL_LIMIT_MM = 50.0
+
+
+def _from_file(cfg: TrajectoryConfig) -> Trajectory:
+    """A G-code program or a CSV of points (:mod:`twin.toolpath`), placed at ``center_mm``."""
+    from .toolpath import load_toolpath  # noqa: PLC0415 - only for kind = "file"
+    path = load_toolpath(cfg)
+    c = np.asarray(cfg.center_mm, dtype=float)
+    lo, hi = path.extent_mm + c
+    worst = float(np.max(np.abs(np.concatenate([lo, hi]))))
+    if worst > TRAVEL_LIMIT_MM:
+        from .errors import ScenarioError  # noqa: PLC0415
+        raise ScenarioError(f"trajectory.path {path.label.split(':')[0]}: the path reaches {worst:.1f} mm from the "
+                            f"display centre, beyond the table's +-{TRAVEL_LIMIT_MM:g} mm (move it with "
+                            "trajectory.center_mm or scale the program)")
+    return Trajectory(lambda t: (path.position_mm(t) + c) * 1e-3, path.highest_frequency_hz(), path.label,
+                      end_s=path.duration_s)
+
+
 def make_trajectory(cfg: TrajectoryConfig, seed: int = 0) -> Trajectory:
     """Build the reference a scenario's ``[trajectory]`` describes."""
     A = cfg.amplitude_mm * 1e-3
@@ -128,5 +151,7 @@ def make_trajectory(cfg: TrajectoryConfig, seed: int = 0) -> Trajectory:
         return Trajectory(fn, hf, f"random {cfg.amplitude_mm:g} mm below {cfg.bandwidth_hz:g} Hz on {cfg.axis}")
     if cfg.kind == "hold":
         return Trajectory(lambda t: _place(cfg, np.zeros_like(t)), 0.0, "hold at the centre")
+    if cfg.kind == "file":
+        return _from_file(cfg)
     raise ValueError(cfg.kind)  # pragma: no cover - the scenario validated it
 

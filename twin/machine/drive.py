@@ -21,6 +21,7 @@ class DriveParameters:
 
     The MJCF holds these in linear units (armature, damping, gear); this record keeps the
     rotary values they were derived from, so both can be checked against each other.
+    The defaults are the dissertation's table; :meth:`from_config` takes a scenario's ``[drive]``.
     """
 
     lead_m: float = 0.002                # 2 mm/rev rolled leadscrew
@@ -30,6 +31,25 @@ class DriveParameters:
     rotor_inertia_kg_m2: float = 2.5e-5  # rotor + screw + coupling
     viscous_nm_s_per_rad: float = 2.4e-4
     voltage_limit_v: float = 10.0
+    nut_friction_scale: float = 1.0      # screw/nut Coulomb friction over the lubrication preset's
+
+    @classmethod
+    def from_config(cls, cfg) -> "DriveParameters":
+        """From a :class:`twin.scenario.DriveConfig` (mm and the -1 = "Ke equal to Kt" of the keys)."""
+        ke = cfg.torque_constant_nm_per_a if cfg.back_emf_v_s_per_rad < 0 else cfg.back_emf_v_s_per_rad
+        # lead / 1000 (not * 1e-3): correctly rounded, so 2 mm is exactly the default's 0.002 m
+        return cls(lead_m=cfg.lead_mm / 1000.0, torque_constant_nm_per_a=cfg.torque_constant_nm_per_a,
+                   back_emf_v_s_per_rad=ke, resistance_ohm=cfg.resistance_ohm,
+                   rotor_inertia_kg_m2=cfg.rotor_inertia_kg_m2, viscous_nm_s_per_rad=cfg.viscous_nm_s_per_rad,
+                   voltage_limit_v=cfg.voltage_limit_v, nut_friction_scale=cfg.nut_friction_scale)
+
+    def velocity_gain_m_s_per_v(self, load_damping_n_s_per_m: float = 0.0) -> float:
+        """Steady speed per volt without Coulomb friction: gear / (reflected damping + the load's)."""
+        return self.force_per_volt / (self.reflected_damping_n_s_per_m + load_damping_n_s_per_m)
+
+    def time_constant_s(self, load_kg: float = 0.0, load_damping_n_s_per_m: float = 0.0) -> float:
+        """Mechanical time constant with ``load_kg`` moving on the nut (reflected through the screw)."""
+        return (self.reflected_mass_kg + load_kg) / (self.reflected_damping_n_s_per_m + load_damping_n_s_per_m)
 
     @property
     def radians_per_metre(self) -> float:

@@ -25,7 +25,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from ..scenario import MachineConfig
+from ..scenario import AxesConfig, MachineConfig
 from .as_built import bow_polycoef, lead_polycoef, local_lead_polycoef, periodic_lead_error_m, y_guideway_axis
 from .drive import FRICTION_PRESETS, DriveParameters, friction_multiplier, friction_varies
 
@@ -58,14 +58,17 @@ class XYTable:
         Lines per revolution of each rotary encoder (read in quadrature, x4).
     drive : DriveParameters
         Motor and screw; written into the model's armature, damping and gear.
+    axes : AxesConfig
+        Carriage masses and guideway friction per axis, written into the model.
     """
 
     def __init__(self, machine: MachineConfig | None = None, control_period_s: float = 0.002,
                  encoder_lines: int = 2000, drive: DriveParameters | None = None,
-                 model_path: Path = MODEL_PATH):
+                 model_path: Path = MODEL_PATH, axes: AxesConfig | None = None):
         self.machine = machine or MachineConfig()
         self.drive = drive or DriveParameters()
-        self.model = self._compile(model_path, self.drive)
+        self.axes = axes or AxesConfig()
+        self.model = self._compile(model_path, self.drive, self.axes)
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.n_substeps = int(round(control_period_s / m.opt.timestep))
@@ -116,16 +119,21 @@ class XYTable:
 
     # -- model set-up -------------------------------------------------------------------
     @staticmethod
-    def _compile(model_path: Path, d: DriveParameters) -> mujoco.MjModel:
+    def _compile(model_path: Path, d: DriveParameters, axes: AxesConfig) -> mujoco.MjModel:
         # The drive's inertia must be set before compiling: for a body on the world with a
         # single slide (MuJoCo's "simple body" path) a run-time change of dof_armature is
-        # silently ignored by the dynamics.
+        # silently ignored by the dynamics.  Masses too: the compiler derives the bodies'
+        # inertia (and the constraints' scaling) from them.
         spec = mujoco.MjSpec.from_file(str(model_path))
-        for a in AXES:
+        for i, a in enumerate(AXES):
             spec.joint(f"{a}_rotor").armature = d.reflected_mass_kg
             motor = spec.actuator(f"{a}_motor")
             motor.gear[0] = d.force_per_volt
             motor.ctrlrange = [-d.voltage_limit_v, d.voltage_limit_v]
+            spec.geom(f"{a}_carriage").mass = axes.carriage_mass_kg[i]
+            guideway = spec.joint(f"{a}_carriage")
+            guideway.frictionloss = axes.guideway_friction_n[i]
+            guideway.damping[0] = axes.guideway_viscous_n_s_per_m[i]     # [linear, higher orders]
         return spec.compile()
 
     def _apply_drive(self):
@@ -168,7 +176,7 @@ class XYTable:
         """Change the lubrication state (App. F) now; the model stays as compiled otherwise."""
         p = FRICTION_PRESETS[preset]
         m, d = self.model, self.drive
-        self._sliding_friction_n = d.torque_to_force(p.coulomb_nm)
+        self._sliding_friction_n = d.torque_to_force(p.coulomb_nm * d.nut_friction_scale)
         for a in AXES:
             dof = self._dof[f"{a}_rotor"]
             m.dof_frictionloss[dof] = self._sliding_friction_n

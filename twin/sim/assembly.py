@@ -43,8 +43,10 @@ def _rng(s: Scenario, stream: int) -> np.random.Generator:
 
 def build_plant(s: Scenario):
     if s.plant.kind == "mujoco":
+        from ..machine.drive import DriveParameters
         from ..machine.table import XYTable
-        return XYTable(s.machine, s.control_period_s, encoder_lines=s.sensor.encoder_lines)
+        return XYTable(s.machine, s.control_period_s, encoder_lines=s.sensor.encoder_lines,
+                       drive=DriveParameters.from_config(s.drive), axes=s.axes)
     from ..plants import TransferFunctionPlant  # noqa: PLC0415 - only when asked for
     return TransferFunctionPlant(EQ_5_1, dt=s.control_period_s)
 
@@ -96,7 +98,7 @@ def assemble(s: Scenario) -> Parts:
     plant = build_plant(s)
     sensor = build_sensor(s, trajectory, plant)
     estimator, model = build_estimator(s, reference)
-    pi = PILaw(s.controller.kc * 1e3, s.controller.ti_s, s.control_period_s, limit_v=10.0)
+    pi = PILaw(s.controller.kc * 1e3, s.controller.ti_s, s.control_period_s, limit_v=s.drive.voltage_limit_v)
     ff = friction = 0.0
     if s.controller.feedforward or s.controller.friction_feedforward:
         # feedforward from what the controller knows of the drive: its model (the Smith

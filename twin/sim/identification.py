@@ -32,7 +32,7 @@ import numpy as np
 from ..control.friction_model import CoulombTF, fit_coulomb_arx
 from ..lti import EQ_5_1, ArxFit, DiscreteTF, fit_arx
 from ..paths import atomic_write_text, cache_dir
-from ..scenario import MachineConfig, Scenario
+from ..scenario import AxesConfig, DriveConfig, MachineConfig, Scenario
 
 __all__ = ["sweep_stimulus", "IdentificationReport", "identify", "identified_model",
            "POLE_TOLERANCE", "GAIN_TOLERANCE"]
@@ -67,23 +67,27 @@ class IdentificationReport:
         return self.fit.model
 
 
-def _open_loop_response(machine: MachineConfig, u: np.ndarray, dt: float) -> np.ndarray:
-    from ..machine.table import XYTable  # noqa: PLC0415 - keeps this module importable without MuJoCo
-    table = XYTable(dataclasses.replace(machine, friction_schedule=[]), dt)
+def _open_loop_response(machine: MachineConfig, u: np.ndarray, dt: float, drive: DriveConfig | None = None,
+                        axes: AxesConfig | None = None) -> np.ndarray:
+    from ..machine.drive import DriveParameters  # noqa: PLC0415 - keeps this module importable without MuJoCo
+    from ..machine.table import XYTable  # noqa: PLC0415
+    table = XYTable(dataclasses.replace(machine, friction_schedule=[]), dt,
+                    drive=DriveParameters.from_config(drive or DriveConfig()), axes=axes)
     table.remove_end_stops()
     table.reset([0.0, 0.0])
     return table.open_loop_x(u, "encoder") * 1e3
 
 
-def identify(machine: MachineConfig | None = None, duration_s: float = 120.0, dt: float = 0.002) -> IdentificationReport:
-    """Sweep the twin's X axis, fit the ARX model, validate on a second sweep."""
+def identify(machine: MachineConfig | None = None, duration_s: float = 120.0, dt: float = 0.002, *,
+             drive: DriveConfig | None = None, axes: AxesConfig | None = None) -> IdentificationReport:
+    """Sweep the twin's X axis (the scenario's drive and axes), fit the ARX model, validate on a second sweep."""
     machine = machine or MachineConfig()
     u = sweep_stimulus(duration_s, dt=dt)
-    y = _open_loop_response(machine, u, dt)
+    y = _open_loop_response(machine, u, dt, drive, axes)
     fit = fit_arx(u, y, na=2, nb=3, delay=2, dt=dt, integrator=True, symmetric_numerator=True)
     # validation on a sweep the fit has not seen (downward, shorter): a free-run residual
     u_val = sweep_stimulus(duration_s / 2, f0_hz=10.0, f1_hz=0.05, dt=dt)
-    y_val = _open_loop_response(machine, u_val, dt)
+    y_val = _open_loop_response(machine, u_val, dt, drive, axes)
     y_model = fit.model.simulate(u_val, y0=y_val[0])
     val = float(np.sqrt(np.mean((y_model - y_val) ** 2)))
     # the same structure with Coulomb friction; encoder counts (0.25 um) below one count
@@ -110,13 +114,15 @@ CACHE_FORMAT = 2
 FRICTION_SHAPE_KEYS = ("stiction_ratio", "stribeck_velocity_mm_s", "friction_ripple_pct", "friction_ripple_period_mm")
 
 
-def _cache_key(machine: MachineConfig) -> str:
+def _cache_key(machine: MachineConfig, drive: DriveConfig | None = None, axes: AxesConfig | None = None) -> str:
+    drive, axes = drive or DriveConfig(), axes or AxesConfig()
     from ..machine import MODEL_PATH  # noqa: PLC0415
     from ..machine.drive import FRICTION_PRESETS, DriveParameters  # noqa: PLC0415
     twin_dir = Path(__file__).resolve().parents[1]
-    sources = [twin_dir / "machine" / "table.py", twin_dir / "control" / "friction_model.py",
-               twin_dir / "sim" / "identification.py", MODEL_PATH]
-    key_src = json.dumps([CACHE_FORMAT, dataclasses.asdict(DriveParameters()), dataclasses.asdict(FRICTION_PRESETS[machine.friction]),
+    sources = [twin_dir / "machine" / "table.py", twin_dir / "machine" / "drive.py",
+               twin_dir / "control" / "friction_model.py", twin_dir / "sim" / "identification.py", MODEL_PATH]
+    key_src = json.dumps([CACHE_FORMAT, dataclasses.asdict(DriveParameters.from_config(drive)), dataclasses.asdict(axes),
+                          dataclasses.asdict(FRICTION_PRESETS[machine.friction]),
                           {k: getattr(machine, k) for k in FRICTION_SHAPE_KEYS},
                           [hashlib.sha1(p.read_bytes()).hexdigest() for p in sources]], sort_keys=True)
     return hashlib.sha1(key_src.encode()).hexdigest()[:12]
@@ -125,18 +131,18 @@ def _cache_key(machine: MachineConfig) -> str:
 def identified_model(s: Scenario, with_friction: bool = True) -> DiscreteTF:
     """The model ``twin identify`` fits to this scenario's drive and lubrication (cached).
 
-    Machine *errors* (geometry) are not part of a motor model, so only the drive, the
-    lubrication, the shape of its friction (Stribeck, ripple) and the model's source files
-    key the cache.  ``with_friction`` selects the Coulomb-friction model (default) or the
+    Machine *errors* (geometry) are not part of a motor model, so only the drive, the axes
+    (masses, guideway friction), the lubrication, the shape of its friction (Stribeck,
+    ripple) and the model's source files key the cache.  ``with_friction`` selects the Coulomb-friction model (default) or the
     dissertation's linear ARX.
     """
     mc = s.machine
     machine = MachineConfig(friction=mc.friction, **{k: getattr(mc, k) for k in FRICTION_SHAPE_KEYS})
-    path = cache_dir() / f"identified-{_cache_key(machine)}.json"
+    path = cache_dir() / f"identified-{_cache_key(machine, s.drive, s.axes)}.json"
     try:
         d = json.loads(path.read_text())
     except (OSError, ValueError):
-        rep = identify(machine)
+        rep = identify(machine, drive=s.drive, axes=s.axes)
         lin, fr = rep.model, rep.friction_model
         d = {"num": lin.num.tolist(), "den": lin.den.tolist(), "delay": lin.delay, "dt": lin.dt,
              "friction": {"num": fr.num.tolist(), "den": fr.den.tolist(), "delay": fr.delay,
