@@ -148,11 +148,16 @@ def test_vision_camera_lcd_and_compare(vision_run, encoder_run, tmp_path):
     assert static["/xy/measured"] == 1
     slug = entity_slug(label)
     assert slug == "modified-smith_interp2_corrector"
-    for s, run in ((entity_slug(r.scenario.controller_label), r), (slug, encoder_run)):
-        assert temporal[f"/compare/planar_error_um/{s}"] == run.n
+    # vision PI on 100 ms | 50 cycles diverges (5 mm on a 2 mm p-p sine): its error has a view of its own
+    # and no magnified path; the encoder run completed
+    pi = entity_slug(r.scenario.controller_label)
+    assert temporal[f"/compare/not_completed_um/{pi}"] == r.n and f"/compare/planar_error_um/{pi}" not in temporal
+    assert f"/xy/compare/{pi}" not in static
+    assert temporal[f"/compare/planar_error_um/{slug}"] == encoder_run.n
+    for s, run in ((pi, r), (slug, encoder_run)):
         assert temporal[f"/compare/x_mm/{s}"] == run.n
-        assert static[f"/xy/compare/{s}"] == 1
-    assert {CAMERA_ENTITY, "lcd", "vision/timing", "compare/planar_error_um"} <= set(origins)
+    assert static[f"/xy/compare/{slug}"] == 1
+    assert {CAMERA_ENTITY, "lcd", "vision/timing", "compare/planar_error_um", "compare/not_completed_um"} <= set(origins)
     cli = rerun_cli()
     if cli:
         done = subprocess.run([cli, "rrd", "verify", str(out)], capture_output=True, text=True, timeout=60)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import shlex
 import sys
 from pathlib import Path
 
@@ -56,15 +57,18 @@ def cmd_list(args) -> int:
 def cmd_run(args) -> int:
     from .scenario import load_scenario  # noqa: PLC0415
     from .sim.metrics import format_summary  # noqa: PLC0415
+    from .sim.provenance import command_of, default_output_dir, note_replaced  # noqa: PLC0415
     from .sim.run import run  # noqa: PLC0415
     s = load_scenario(args.scenario, args.set)
-    out = Path(args.out) if args.out else Path("results") / s.name
+    out = Path(args.out) if args.out else default_output_dir(s)
     rerun = Path(args.rerun) if args.rerun else None
     check_writable(out, "--out")
     check_writable(rerun, "--rerun", is_dir=False)
-    result = run(s, out=out, rerun=rerun, progress=cycle_progress(s.name, s.n_cycles))
+    note_replaced(out, s)
+    result = run(s, out=out, rerun=rerun, progress=cycle_progress(s.name, s.n_cycles), command=command_of(args))
     print(format_summary(result.metrics))
-    print(f"  wrote {out / 'metrics.json'}" + (f" and {rerun}" if rerun else ""))
+    print(f"  wrote {out}/: metrics.json, timeseries.csv, run.png, scenario.toml (re-run: twin run "
+          f"{out / 'scenario.toml'})" + (f"; and {rerun}" if rerun else ""))
     return 130 if result.interrupted else 0
 
 
@@ -89,7 +93,8 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
 
     q = sub.add_parser("run", help="run one scenario headless")
     scenario_args(q)
-    q.add_argument("--out", metavar="DIR", help="output folder (default results/SCENARIO)")
+    q.add_argument("--out", metavar="DIR", help="output folder (default results/SCENARIO, results/SCENARIO-DIGEST "
+                                                "for a variant)")
     q.add_argument("--rerun", metavar="FILE.rrd", help="also write a rerun recording")
     q.set_defaults(fn=cmd_run)
 
@@ -107,6 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args = build_parser(argv).parse_args(argv)
+        args.command_line = "twin " + shlex.join(argv)        # recorded in the output folders
         return args.fn(args)
     except UsageError as exc:
         print(f"twin: error: {exc}", file=sys.stderr)

@@ -113,70 +113,62 @@ def write_csv(rows, path: Path) -> None:
     tmp.replace(path)
 
 
-def plot_compare(rows, path: Path, magnify: float = 200.0) -> None:
-    """True tool path against the reference (error magnified) and planar error over time.
+def plot_compare(rows, path: Path) -> float:
+    """The tool path (deviation magnified) or, on one axis, the deviation against position,
+    beside the planar error against time; returns the magnification.
 
-    A set-up whose magnified error would dwarf the trajectory (more than half its span,
-    e.g. a loop that diverged to the end stops) is left out of the path panel, so it
-    cannot squash the others to a dot, and named in the legend with its RMS; the error
-    panel's scale then follows the others.
+    Set-ups that did not complete (diverged, stopped) are left out of the path panel and
+    the main error panel's scale and shown in a panel of their own below it.  The panels
+    are :mod:`twin.sim.plotting`'s, so ``twin run``'s plot reads the same.
     """
-    from .plotting import plt, save_figure  # noqa: PLC0415
-    fig, (ax_path, ax_err) = plt.subplots(1, 2, figsize=(13, 6.5), gridspec_kw={"width_ratios": [1, 1.4]},
-                                          layout="constrained")
-    r0 = rows[0][1]
-    span = float(np.max(np.ptp(r0.reference_m, axis=0)))
-    ax_path.plot(r0.reference_m[:, 0] * 1e3, r0.reference_m[:, 1] * 1e3, "k--", lw=1, label="reference")
-    on_chart_max = []
-    for i, (name, r, m) in enumerate(rows):
-        colour = f"C{i % 10}"
-        keep = r.t_s >= r.scenario.run.warmup_s
-        e = (r.true_m - r.reference_m)[keep]
-        err_um = np.linalg.norm(r.reference_m - r.true_m, axis=1) * 1e6
-        worst = float(np.max(np.linalg.norm(e, axis=1))) if e.size else 0.0
-        off_chart = not np.isfinite(worst) or (span > 0 and magnify * worst > 0.5 * span)
-        if off_chart:
-            ax_path.plot([], [], color=colour, lw=1,
-                         label=f"{name} ({m['rms_planar_error_um']:.4g} um RMS: off this chart)")
-        else:
-            p = r.reference_m[keep] + magnify * e
-            ax_path.plot(p[:, 0] * 1e3, p[:, 1] * 1e3, color=colour, lw=1,
-                         label=f"{name} ({m['rms_planar_error_um']:.1f} um RMS)")
-            on_chart_max.append(float(np.nanmax(err_um)) if np.any(np.isfinite(err_um)) else np.nan)
-        ax_err.plot(r.t_s, err_um, color=colour, lw=0.8, label=name + (" (off the path chart)" if off_chart else ""))
-    ax_path.set_aspect("equal")
-    ax_path.set_xlabel("x (mm)")
-    ax_path.set_ylabel("y (mm)")
-    ax_path.set_title(f"true tool path, error magnified {magnify:g}x")
-    ax_path.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2)
-    ax_err.set_xlabel("time (s)")
-    ax_err.set_ylabel("|reference - true| (um)")
-    ax_err.set_yscale("log")
-    top = [v for v in on_chart_max if np.isfinite(v) and v > 0]
-    if top and len(on_chart_max) < len(rows):
-        ax_err.set_ylim(1e-2, 5.0 * max(top))
-    else:
-        ax_err.set_ylim(bottom=1e-2)
-    ax_err.axvspan(0, r0.scenario.run.warmup_s, color="0.9", label="warm-up")
-    ax_err.set_title(f"planar error of the true tool point: {r0.scenario.name}")
-    ax_err.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3)
+    from ..sim.deviation import magnification  # noqa: PLC0415
+    from ..sim.plotting import Drawn, comparison_error_panels, path_panel, plt, save_figure  # noqa: PLC0415
+    runs = [Drawn(name, r, m, f"C{i % 10}") for i, (name, r, m) in enumerate(rows)]
+    factor = magnification((d.result, d.metrics) for d in runs)
+    bad = any(not d.ok for d in runs)
+    fig = plt.figure(figsize=(14, 7), layout="constrained")
+    grid = fig.add_gridspec(2 if bad else 1, 2, width_ratios=[1, 1.35], height_ratios=[3, 1] if bad else [1])
+    path_panel(fig.add_subplot(grid[:, 0]), runs, factor)
+    comparison_error_panels(fig, grid[0, 1], grid[1, 1] if bad else None, runs, rows[0][1].scenario.name)
     save_figure(fig, path, dpi=120)
+    return factor
 
 
 def add_arguments(q, scenario_args) -> None:
     scenario_args(q)
     q.add_argument("--controllers", default=None, metavar="A,B,...",
                    help="set-ups, default: " + ",".join(DEFAULT_SETUPS))
-    q.add_argument("--out", metavar="DIR", help="output folder (default results/compare-SCENARIO)")
+    q.add_argument("--out", metavar="DIR", help="output folder (default results/compare-SCENARIO, "
+                                                "results/compare-SCENARIO-DIGEST for a variant)")
     q.add_argument("--rerun", metavar="FILE.rrd", help="also write a recording with every tool path")
 
 
+def main_run(rows):
+    """The run a recording is built around: the completed vision set-up with the lowest RMS
+    (its camera frames and vision timing are shown), else the first."""
+    from ..sim.deviation import completed  # noqa: PLC0415
+    fit = [row for row in rows if row[2]["sensor"] != "encoder" and completed(row[1], row[2])]
+    return min(fit, key=lambda row: row[2]["rms_planar_error_um"]) if fit else rows[0]
+
+
+def write_setup_scenarios(rows, out: Path, command: str) -> None:
+    """``out/setups/SET-UP.toml``: each set-up's resolved scenario, ``twin run`` repeats that row."""
+    from ..sim.provenance import write_scenario  # noqa: PLC0415
+    from ..sim.recording import entity_slug  # noqa: PLC0415
+    for name, r, _ in rows:
+        folder = out / "setups" / entity_slug(name)
+        write_scenario(folder, r.scenario, f"{command}  (set-up {name})")
+
+
 def run_command(args) -> int:
+    from ..sim.provenance import command_of, default_output_dir, note_replaced, write_scenario  # noqa: PLC0415
     s = load_scenario(args.scenario, args.set)
     setups = [c.strip() for c in args.controllers.split(",")] if args.controllers else list(DEFAULT_SETUPS)
-    out = Path(args.out) if args.out else Path("results") / f"compare-{s.name}"
+    variant = "" if setups == list(DEFAULT_SETUPS) else ",".join(setups)
+    out = Path(args.out) if args.out else default_output_dir(s, "compare-", variant)
     check_writable(out, "--out")
     check_writable(args.rerun, "--rerun", is_dir=False)
+    note_replaced(out, s)
 
     def progress(name, i, n):
         return cycle_progress(f"[{i + 1}/{n}] {name}", s.n_cycles)
@@ -184,13 +176,20 @@ def run_command(args) -> int:
     rows = compare(s, setups, progress)
     out.mkdir(parents=True, exist_ok=True)
     print(format_table(rows))
+    command = command_of(args)
     write_csv(rows, out / "compare.csv")
     atomic_write_text(out / "compare.json", json.dumps({n: m for n, _, m in rows}, indent=2) + "\n")
-    plot_compare(rows, out / "compare.png")
-    print(f"wrote {out / 'compare.csv'}, {out / 'compare.png'}")
+    factor = plot_compare(rows, out / "compare.png")
+    toml = out / "scenario.toml"
+    write_scenario(out, s, command, rerun=f"twin compare {toml} --controllers {','.join(setups)}")
+    write_setup_scenarios(rows, out, command)
+    print(f"wrote {out}/: compare.csv, compare.json, compare.png (deviation x{factor:g}), scenario.toml, "
+          f"setups/*/scenario.toml (twin run one to repeat its row)")
     if args.rerun:
         from ..sim.recording import write_recording  # noqa: PLC0415 - rerun only when asked for
-        best = min(rows[1:] or rows, key=lambda row: row[2]["rms_planar_error_um"])
-        write_recording(best[1], Path(args.rerun), extra_paths={n: r for n, r, _ in rows})
-        print(f"wrote {args.rerun} (open it with: rerun {args.rerun})")
+        name, main, metrics = main_run(rows)
+        write_recording(main, Path(args.rerun), camera_frames=main.camera_frames, extra_paths={n: r for n, r, _ in rows},
+                        metrics=metrics, extra_metrics={n: m for n, _, m in rows}, main_label=name, error_gain=factor)
+        print(f"wrote {args.rerun}: every set-up, main run {name} with its {len(main.camera_frames)} camera frames "
+              f"(open it with: rerun {args.rerun})")
     return 0

@@ -22,7 +22,7 @@ import sys
 
 from ..trajectories import make_trajectory
 
-__all__ = ["vision_sample_rate_hz", "vision_nyquist_hz", "aliasing_message", "warn_aliasing"]
+__all__ = ["vision_sample_rate_hz", "vision_nyquist_hz", "aliasing_message", "warn_aliasing", "warn_program_longer"]
 
 
 def vision_sample_rate_hz(s) -> float | None:
@@ -44,7 +44,8 @@ def aliasing_message(s) -> str | None:
         return None
     f = make_trajectory(s.trajectory, seed=s.run.seed).highest_frequency_hz
     if f > nyquist:
-        return (f"the reference contains {f:g} Hz, above the vision Nyquist frequency "
+        what = " (99 % of its velocity's energy)" if s.trajectory.kind == "file" else ""
+        return (f"the reference contains {f:g} Hz{what}, above the vision Nyquist frequency "
                 f"{nyquist:g} Hz (one frame every {s.interval} cycles): expect aliasing")
     return None
 
@@ -55,3 +56,15 @@ def warn_aliasing(s, stream=None) -> bool:
     if msg:
         print(f"twin: warning: {msg}", file=stream or sys.stderr)
     return msg is not None
+
+
+def warn_program_longer(s, stream=None) -> bool:
+    """Warn when a part program (``trajectory.kind = "file"``) runs past ``run.duration_s``."""
+    if s.trajectory.kind != "file":
+        return False
+    end = make_trajectory(s.trajectory, seed=s.run.seed).end_s or 0.0
+    if end <= s.run.duration_s:
+        return False
+    print(f"twin: warning: the program takes {end:.1f} s and the run ends at {s.run.duration_s:g} s: set "
+          f"run.duration_s = {end + 1:.0f} to run all of it", file=stream or sys.stderr)
+    return True

@@ -80,5 +80,5 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
         coupling_violation_m=viol[:(m + VIOLATION_STRIDE - 1) // VIOLATION_STRIDE] if has_violation else None,
         measurements=sensor.log_array(), wall_time_s=wall, interrupted=interrupted,
         sensor_stats={"frames": sensor.frames, "lost_frames": sensor.lost_frames},
-        model=p.model,
+        model=p.model, camera_frames=list(getattr(sensor, "frames_for_recording", ())),
     )

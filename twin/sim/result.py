@@ -34,7 +34,14 @@ class RunResult:
     sensor_stats: dict = field(default_factory=dict)
     model: object = None
     metrics: dict | None = None       # compute_metrics(), when the caller asked for it (twin.run)
+    #: camera runs: (capture cycle, downsampled frame, detected target (u, v) px or None), every few frames
+    camera_frames: list = field(default_factory=list)
 
     @property
     def n(self) -> int:
         return len(self.t_s)
+
+    @property
+    def planar_error_um(self) -> np.ndarray:
+        """|reference - true| at every cycle, um (what ``rms_planar_error_um`` summarises)."""
+        return np.linalg.norm(self.reference_m - self.true_m, axis=1) * 1e6

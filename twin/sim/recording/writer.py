@@ -9,12 +9,13 @@ from typing import Iterable
 import numpy as np
 import rerun as rr
 
+from ..deviation import deviation_path_mm, magnification
 from ..result import RunResult
 from .blueprint import build_blueprint
+from .compare import compared_runs, error_range_um, figures_table, log_compare
 from .geometry import _Box, _table_geometry
 from .style import (
     _COLORS,
-    _COMPARE_PALETTE,
     _UI_LINE,
     _UI_MARKER,
     _UI_POINT,
@@ -26,7 +27,6 @@ from .style import (
     _on_plane,
     _send_scalar,
     _strip2d,
-    entity_slug,
 )
 
 __all__ = ["write_recording"]
@@ -36,7 +36,8 @@ __all__ = ["write_recording"]
 def write_recording(result: RunResult, path, camera_frames: Iterable | None = None,
                     lcd_texture=None, extra_paths: dict[str, RunResult] | None = None, *,
                     transform_rate_hz: float = 50.0, series_rate_hz: float | None = None,
-                    error_gain: float = 100.0, metrics: dict | None = None,
+                    error_gain: float | None = None, metrics: dict | None = None,
+                    extra_metrics: dict[str, dict] | None = None, main_label: str | None = None,
                     application_id: str = APPLICATION_ID) -> Path:
     """Write a run as a headless rerun ``.rrd`` file with a saved blueprint.
 
@@ -53,18 +54,24 @@ def write_recording(result: RunResult, path, camera_frames: Iterable | None = No
     lcd_texture : array or iterable of (cycle, image), optional
         The LCD texture (HxW or HxWx3 uint8): one image (static) or images over time.
     extra_paths : dict of label -> RunResult, optional
-        Further runs of the same scenario (``twin compare``): their true paths and planar
-        errors under ``compare/planar_error_um/<slug>``, ``compare/{x,y}_mm/<slug>`` and
-        ``xy/compare/<slug>``.  The main run appears there
-        too, under its own controller label, unless it is one of ``extra_paths``' values.
+        Further runs of the same scenario (``twin compare``): their planar errors under
+        ``compare/planar_error_um/<slug>`` (completed) or ``compare/not_completed_um/<slug>``
+        (diverged, stopped), positions under ``compare/{x,y}_mm/<slug>``, deviation paths
+        under ``xy/compare/<slug>``.  The main run appears there too, under ``main_label``
+        or its own controller label, unless it is one of ``extra_paths``' values.
     transform_rate_hz : float
         Rate of the 3D carriage transforms and moving markers (default 50 Hz).
     series_rate_hz : float, optional
         Rate of the scalar time series; None (default) writes every control cycle.
-    error_gain : float
-        Magnification of ``xy/true_magnified`` (reference + gain x error).
+    error_gain : float, optional
+        Magnification of every deviation path (``xy/true_magnified``, ``xy/compare/*``);
+        default :func:`twin.sim.deviation.magnification` of the runs (stated in the views).
     metrics : dict, optional
-        Shown in the ``info`` text document.
+        The main run's ``metrics.json`` (computed when not given), in the ``info`` document.
+    extra_metrics : dict of label -> dict, optional
+        The compared runs' metrics (computed when not given): their figures in ``info``.
+    main_label : str, optional
+        The main run's name among the compared ones.
 
     Returns
     -------
@@ -79,15 +86,22 @@ def write_recording(result: RunResult, path, camera_frames: Iterable | None = No
     if lcd is not None and not isinstance(lcd, np.ndarray):
         lcd = list(lcd)
     extra = dict(extra_paths or {})
+    if metrics is None:
+        from ..metrics import compute_metrics  # noqa: PLC0415
+        metrics = compute_metrics(result)
+    runs = compared_runs(result, metrics, main_label, extra, dict(extra_metrics or {})) if extra else []
+    gain = error_gain or magnification([(c.result, c.metrics) for c in runs] or [(result, metrics)])
     meas = np.asarray(result.measurements, dtype=float).reshape(-1, 7)
     has_vision = result.scenario.sensor.kind != "encoder" and len(meas) > 0
-    compare_labels = [result.scenario.controller_label, *extra] if extra else []
     ref_mm = np.asarray(result.reference_m, dtype=float).reshape(-1, 2) * 1e3
     lo, hi = (ref_mm.min(axis=0), ref_mm.max(axis=0)) if len(ref_mm) else (np.zeros(2), np.zeros(2))
     blueprint = build_blueprint(has_vision=has_vision, has_camera=bool(frames),
                                 has_lcd=lcd is not None and (not isinstance(lcd, list) or bool(lcd)),
-                                compare_labels=compare_labels, xy_centre_mm=(lo + hi) / 2,
-                                xy_span_mm=float(np.max(hi - lo)))
+                                compare_labels=[c.label for c in runs], xy_centre_mm=(lo + hi) / 2,
+                                xy_span_mm=float(np.max(hi - lo)), deviation_gain=gain,
+                                error_range_um=error_range_um(runs) if runs else None,
+                                has_not_completed=any(not c.ok for c in runs),
+                                main_label=next((c.label for c in runs if c.main), None))
 
     rec = rr.RecordingStream(application_id, send_properties=True)
     # only simulated time: wall-clock log_time / log_tick would say when the file was written
@@ -96,18 +110,18 @@ def write_recording(result: RunResult, path, camera_frames: Iterable | None = No
         rec.set_log_tick_enabled(False)
     try:
         rec.save(tmp, default_blueprint=blueprint)
-        _log_info(rec, result, metrics, extra)
+        _log_info(rec, result, metrics, runs, gain, len(frames))
         _log_table(rec, result, transform_rate_hz, frames)
         _log_series(rec, result, series_rate_hz)
-        _log_paths(rec, result, transform_rate_hz, error_gain)
+        _log_paths(rec, result, transform_rate_hz, gain)
         if has_vision:
             _log_vision(rec, result, meas)
         if frames:
             _log_camera_frames(rec, result, frames)
         if lcd is not None:
             _log_lcd(rec, result, lcd)
-        if extra:
-            _log_compare(rec, result, extra, series_rate_hz)
+        if runs:
+            log_compare(rec, runs, gain, series_rate_hz)
         rec.flush()
         rec.disconnect()
     except BaseException:
@@ -118,19 +132,20 @@ def write_recording(result: RunResult, path, camera_frames: Iterable | None = No
     return path
 
 
-def _log_info(rec, r: RunResult, metrics: dict | None, extra: dict) -> None:
+def _log_info(rec, r: RunResult, metrics: dict, runs: list, gain: float, n_frames: int) -> None:
     s = r.scenario
     lines = [f"# {s.name}", "",
              f"- plant: {s.plant.kind}", f"- sensor: {s.sensor.kind}",
              f"- controller: {s.controller_label}", f"- trajectory: {s.trajectory.kind}",
              f"- cycles: {r.n} ({r.n * s.control_period_s:.3f} s of {s.run.duration_s:g} s)",
-             f"- interrupted: {r.interrupted}"]
-    if extra:
-        lines.append(f"- compared: {', '.join(extra)}")
-    if metrics:
-        lines += ["", "## metrics", ""]
-        for k, v in metrics.items():
-            lines.append(f"- {k}: {v:.4g}" if isinstance(v, float) else f"- {k}: {v}")
+             f"- interrupted: {r.interrupted}",
+             f"- camera frames in this recording: {n_frames}" + (" (every few captures, downsampled)" if n_frames else ""),
+             f"- XY paths: deviation from the reference x{gain:g}"]
+    if runs:
+        lines += [""] + figures_table(runs, gain)
+    lines += ["", "## metrics" + (" of the main run" if runs else ""), ""]
+    for k, v in metrics.items():
+        lines.append(f"- {k}: {v:.4g}" if isinstance(v, float) else f"- {k}: {v}")
     rec.log("info", rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN), static=True)
 
 
@@ -219,9 +234,9 @@ def _log_paths(rec, r: RunResult, rate_hz: float, gain: float) -> None:
     for key, arr in (("reference", r.reference_m), ("true", r.true_m), ("encoder", r.encoder_m)):
         rec.log(f"xy/{key}", rr.LineStrips3D([_on_plane(_strip2d(arr))], colors=[_COLORS[key]], radii=_UI_LINE,
                                              labels=[key]), static=True)
-    mag = r.reference_m + gain * (r.true_m - r.reference_m)
+    mag = deviation_path_mm(r, gain) * 1e-3
     rec.log("xy/true_magnified", rr.LineStrips3D([_on_plane(_strip2d(mag))], colors=[(90, 200, 255)],
-                                                 radii=_UI_LINE, labels=[f"true, error x{gain:g}"]), static=True)
+                                                 radii=_UI_LINE, labels=[f"true, deviation x{gain:g}"]), static=True)
     idx = _decimate(r.n, r.scenario.control_period_s, rate_hz)
     t = rr.TimeColumn(TIMELINE, duration=r.t_s[idx])
     for key, arr in (("tool", r.true_m), ("target", r.reference_m)):
@@ -291,28 +306,3 @@ def _log_lcd(rec, r: RunResult, lcd) -> None:
         rec.set_time(TIMELINE, duration=float(cycle) * dt)
         rec.log("lcd/texture", rr.Image(_as_rgb(image)))
     rec.reset_time()
-
-
-def _log_compare(rec, r: RunResult, extra: dict[str, RunResult], rate_hz: float | None) -> None:
-    runs: dict[str, RunResult] = {}
-    if not any(run is r for run in extra.values()):
-        label = r.scenario.controller_label
-        runs[label if label not in extra else f"{label} (main)"] = r
-    runs.update(extra)
-    used: set[str] = set()
-    for k, (label, run) in enumerate(runs.items()):
-        slug = entity_slug(label)
-        while slug in used:
-            slug += "_"
-        used.add(slug)
-        color = _COMPARE_PALETTE[k % len(_COMPARE_PALETTE)]
-        if run.n == 0:
-            continue
-        idx = _decimate(run.n, run.scenario.control_period_s, rate_hz)
-        t = run.t_s[idx]
-        err = np.linalg.norm(run.reference_m[idx] - run.true_m[idx], axis=1) * 1e6
-        _send_scalar(rec, f"compare/planar_error_um/{slug}", t, err, label, color)
-        for i, a in enumerate("xy"):
-            _send_scalar(rec, f"compare/{a}_mm/{slug}", t, run.true_m[idx, i] * 1e3, f"{label} {a}", color)
-        rec.log(f"xy/compare/{slug}", rr.LineStrips3D([_on_plane(_strip2d(run.true_m))], colors=[color],
-                                                      radii=_UI_LINE, labels=[label]), static=True)
