@@ -35,7 +35,8 @@ def format_report(rep: IdentificationReport) -> str:
         f"  {'free-run RMS, fit sweep (mm)':28s}{rep.fit.simulation_rms:12.3f}",
         f"  {'validation RMS (mm)':28s}{rep.validation_rms_mm:12.3f}{0.09:12.2f}{'(sw; hw 0.11)':>14s}",
         "",
-        "  within Eq. 5.1 tolerances: " + ("yes" if rep.within_tolerance else "NO"),
+        "  within Eq. 5.1 tolerances: " + ("yes" if rep.within_tolerance else "NO" if rep.dissertation_drive
+                                            else "no (not expected: this is another drive)"),
         "",
         "The same structure with Coulomb friction, input delay chosen by validation",
         "(the Smith predictor's model on the twin):",
@@ -44,7 +45,17 @@ def format_report(rep: IdentificationReport) -> str:
         f"  {'velocity gain, sliding':28s}{rep.friction_model.linear().velocity_gain():12.3f} mm/s/V",
         f"  {'free-run RMS, fit sweep (mm)':28s}{rep.friction_fit.simulation_rms:12.3f}",
         f"  {'validation RMS (mm)':28s}{rep.friction_validation_rms_mm:12.3f}",
+        "",
+        "Against the drive's own parameters ([drive], [axes]: motor, screw, moving mass; friction aside):",
+        f"  {'':28s}{'fit':>12s}{'drive':>12s}{'tolerance':>14s}",
+        f"  {'mechanical pole':28s}{float(np.real(rep.friction_model.poles()[-1])):12.4f}{rep.drive_pole:12.4f}"
+        f"{'+-0.02':>14s}",
+        f"  {'velocity gain (mm/s/V)':28s}{rep.friction_model.linear().velocity_gain():12.3f}"
+        f"{rep.drive_gain_mm_s_v:12.3f}{'+-15 %':>14s}",
+        "  the fit matches the drive: " + ("yes" if rep.matches_drive else "NO"),
     ]
+    if not rep.dissertation_drive:
+        lines.append("  (not the dissertation's drive: Eq. 5.1 above is for scale; the verdict is against the drive)")
     return "\n".join(lines)
 
 
@@ -57,7 +68,7 @@ def add_arguments(q, scenario_args) -> None:
 def run_command(args) -> int:
     s = load_scenario(args.scenario, args.set)
     check_writable(args.json, "--json", is_dir=False)
-    rep = identify(s.machine, duration_s=args.duration_s)
+    rep = identify(s.machine, duration_s=args.duration_s, drive=s.drive, axes=s.axes)
     print(format_report(rep))
     if args.json:
         m = rep.model
@@ -65,4 +76,4 @@ def run_command(args) -> int:
             "num": m.num.tolist(), "den": m.den.tolist(), "delay": m.delay, "dt": m.dt,
             "velocity_gain_mm_s_v": rep.velocity_gain_mm_s_v, "mechanical_pole": rep.mechanical_pole,
             "validation_rms_mm": rep.validation_rms_mm}, indent=2))
-    return 0 if rep.within_tolerance else 1
+    return 0 if rep.ok else 1

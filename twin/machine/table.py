@@ -183,6 +183,17 @@ class XYTable:
             m.dof_damping[dof] = d.reflected_damping_n_s_per_m + p.viscous_nm_s_per_rad * d.radians_per_metre ** 2
         self.friction = preset
 
+    def axis_load(self, axis: str = "x") -> tuple[float, float]:
+        """(mass kg, viscous N s/m) an axis's nut moves: its carriage and all it carries, the guideway.
+
+        With the drive's reflected inertia and damping this is the axis's time constant;
+        ``twin identify`` checks its fit against it.
+        """
+        m = self.model
+        body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{axis}_carriage")
+        nut = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{axis}_nut")
+        return float(m.body_subtreemass[body] + m.body_mass[nut]), float(m.dof_damping[self._dof[f"{axis}_carriage"]])
+
     def remove_end_stops(self) -> None:
         """Unlimited travel (a drive on a test bench): for open-loop identification sweeps."""
         self.model.jnt_limited[:] = 0

@@ -57,22 +57,51 @@ class IdentificationReport:
     validation_rms_mm: float      # free-run model vs twin on a second, different sweep
     velocity_gain_mm_s_v: float
     mechanical_pole: float
-    within_tolerance: bool
+    within_tolerance: bool        # the linear fit within Eq. 5.1's tolerances
     friction_model: CoulombTF
     friction_fit: ArxFit
     friction_validation_rms_mm: float
+    #: what the drive's own parameters give (motor, screw, moving mass; no Coulomb friction)
+    drive_gain_mm_s_v: float = float("nan")
+    drive_pole: float = float("nan")
+    dissertation_drive: bool = True   # the scenario's [drive] and [axes] are the defaults
+
+    @property
+    def matches_drive(self) -> bool:
+        """The friction model's sliding gain and pole against the drive's parameters (+-15 %, +-0.02)."""
+        gain = self.friction_model.linear().velocity_gain()
+        pole = float(np.real(self.friction_model.poles()[-1]))
+        return abs(gain / self.drive_gain_mm_s_v - 1) <= GAIN_TOLERANCE and abs(pole - self.drive_pole) <= POLE_TOLERANCE
+
+    @property
+    def ok(self) -> bool:
+        """The verdict: Eq. 5.1's tolerances for the dissertation's drive, else the drive's own parameters."""
+        return self.within_tolerance and self.matches_drive if self.dissertation_drive else self.matches_drive
 
     @property
     def model(self) -> DiscreteTF:
         return self.fit.model
 
 
-def _open_loop_response(machine: MachineConfig, u: np.ndarray, dt: float, drive: DriveConfig | None = None,
-                        axes: AxesConfig | None = None) -> np.ndarray:
+def _bench_table(machine: MachineConfig, dt: float, drive: DriveConfig | None, axes: AxesConfig | None):
     from ..machine.drive import DriveParameters  # noqa: PLC0415 - keeps this module importable without MuJoCo
     from ..machine.table import XYTable  # noqa: PLC0415
-    table = XYTable(dataclasses.replace(machine, friction_schedule=[]), dt,
-                    drive=DriveParameters.from_config(drive or DriveConfig()), axes=axes)
+    return XYTable(dataclasses.replace(machine, friction_schedule=[]), dt,
+                   drive=DriveParameters.from_config(drive or DriveConfig()), axes=axes)
+
+
+def drive_expectation(drive: DriveConfig | None = None, axes: AxesConfig | None = None,
+                      dt: float = 0.002) -> tuple[float, float]:
+    """(velocity gain mm/s/V, discrete pole) of the X axis from its parameters, friction aside."""
+    table = _bench_table(MachineConfig(), dt, drive, axes)
+    mass, damping = table.axis_load("x")
+    d = table.drive
+    return d.velocity_gain_m_s_per_v(damping) * 1e3, float(np.exp(-dt / d.time_constant_s(mass, damping)))
+
+
+def _open_loop_response(machine: MachineConfig, u: np.ndarray, dt: float, drive: DriveConfig | None = None,
+                        axes: AxesConfig | None = None) -> np.ndarray:
+    table = _bench_table(machine, dt, drive, axes)
     table.remove_end_stops()
     table.reset([0.0, 0.0])
     return table.open_loop_x(u, "encoder") * 1e3
@@ -104,7 +133,10 @@ def identify(machine: MachineConfig | None = None, duration_s: float = 120.0, dt
     pole = float(np.real(fit.model.poles()[-1]))
     ref_gain = EQ_5_1.velocity_gain()
     ok = abs(pole - 0.889583) <= POLE_TOLERANCE and abs(gain / ref_gain - 1) <= GAIN_TOLERANCE
-    return IdentificationReport(fit, val, gain, pole, ok, friction_model, friction_fit, friction_val)
+    drive_gain, drive_pole = drive_expectation(drive, axes, dt)
+    default = (drive or DriveConfig()) == DriveConfig() and (axes or AxesConfig()) == AxesConfig()
+    return IdentificationReport(fit, val, gain, pole, ok, friction_model, friction_fit, friction_val,
+                                drive_gain, drive_pole, default)
 
 
 #: bumped when the cached file's contents change meaning (2: the friction model keeps its own delay)
