@@ -221,3 +221,59 @@ def test_empty_run(encoder_run, tmp_path):
     temporal, static, _ = read_rows(write_recording(r, tmp_path / "empty.rrd"))
     assert not temporal
     assert static["/world/table/base"] == 1
+
+
+# -- through the commands, read back with the listing (rerun's reader) and rerun's own CLI ----------------
+@pytest.mark.rendering
+def test_camera_run_records_its_frames(tmp_path):
+    """twin.run of a camera run: its frames and detections reach the .rrd, and the camera view is laid out."""
+    import twin
+    from twin.sim.recording.listing import read_listing
+    path = tmp_path / "cam.rrd"
+    r = twin.run("default", set=SHORT + ['sensor.kind="camera"', "sensor.interval_cycles=50"], rerun=path)
+    assert len(r.camera_frames) == 4                 # 20 captures, every 5th kept
+    listing = read_listing(path)
+    image = "/" + CAMERA_ENTITY + "/image"
+    assert listing.temporal[image] == listing.temporal[image + "/detection"] == len(r.camera_frames)
+    assert listing.static[image + "/centre"] == 1
+    assert ("2D", "table camera", CAMERA_ENTITY) in [(v.kind, v.name, v.origin) for v in listing.views]
+    assert listing.timelines == {"sim_time"}
+    cli = rerun_cli()
+    if cli:
+        stats = subprocess.run([cli, "rrd", "stats", str(path)], capture_output=True, text=True, timeout=60)
+        assert stats.returncode == 0 and image in stats.stdout
+
+
+def test_compare_recording_scales_names_and_tabulates(tmp_path, capsys):
+    """twin compare --rerun: one factor for every path (the PNG's), completed set-ups' error view fixed to
+    them, the diverged one on its own, the main run named, each set-up's figures in the text panel."""
+    import json
+
+    from twin.cli import main
+    from twin.sim.recording.listing import read_listing
+    out, rrd = tmp_path / "cmp", tmp_path / "cmp.rrd"
+    sets = sum((["--set", x] for x in VISION), [])
+    assert main(["compare", "default", *sets, "--controllers", "encoder-pi,vision-pi,smith,smith+corrector",
+                 "--out", str(out), "--rerun", str(rrd)]) == 0
+    listing = read_listing(rrd)
+    views = {v.origin: v for v in listing.views}
+    metrics = json.loads((out / "compare.json").read_text())
+    completed = [k for k in metrics if k != "vision-pi"]
+    for k in completed:
+        assert listing.rows(f"compare/planar_error_um/{entity_slug(k)}") == 1000
+        assert listing.static[f"/xy/compare/{entity_slug(k)}"] == 1
+    assert listing.rows("compare/not_completed_um/vision-pi") == 1000
+    top = views["compare/planar_error_um"].y_range[1]
+    assert top < 1000.0 < metrics["vision-pi"]["max_planar_error_um"]      # not flattened by the diverged run
+    assert top >= max(metrics[k]["max_planar_error_um"] for k in completed)
+    assert "compare/not_completed_um" in views
+    # the PNG's factor: a quarter of the path's 1 mm span for the worst completed RMS (23 um), on the 1-2-5 scale
+    assert "compare.png (deviation x10)" in capsys.readouterr().out
+    assert views["xy"].name.endswith("deviation x10")
+    info = listing.texts["/info"]
+    assert "**Main run: smith+corrector**" in info and "table (3D, m): smith+corrector" in views["world"].name
+    for k in metrics:
+        assert f"| {k}" in info
+        if k != "vision-pi":
+            assert f"{metrics[k]['rms_planar_error_um']:.2f}" in info
+    assert "| vision-pi | diverged |" in info

@@ -1,15 +1,24 @@
 """twin: a physics-based digital twin of a Direct Position Sensing XY table.
 
-The Python API, in one place::
+The Python API, in one place.  :func:`run` is ``twin run``: a scenario by name, any key
+changed per section, a result with its metrics and its arrays (SI units, one row per
+control cycle)::
 
     >>> import twin
+    >>> r = twin.run("as-built", sensor={"kind": "emulated", "delay_ms": 200}, run={"duration_s": 6, "warmup_s": 2})
+    >>> sorted(k for k in r.metrics if k.endswith("planar_error_um"))
+    ['max_planar_error_um', 'rms_planar_error_um']
+    >>> r.metrics["controller"], r.true_m.shape, r.planar_error_um.shape
+    ('modified-smith/interp2+corrector', (3000, 2), (3000,))
+
+``out=DIR`` writes what ``twin run`` writes (metrics, time series, plot, the resolved
+scenario), ``rerun=FILE.rrd`` a recording.  The steps one by one::
+
     >>> s = twin.load_scenario("default", ["run.duration_s=0.5", "run.warmup_s=0.1"])
     >>> r = twin.simulate(s)                 # the time series of one run, SI units
     >>> m = twin.compute_metrics(r)          # what metrics.json holds
     >>> m["sensor"], m["rms_planar_error_um"] > 0
     ('encoder', True)
-    >>> twin.run("default", run={"duration_s": 0.5, "warmup_s": 0.1}).metrics["plant"]   # all in one call
-    'mujoco'
 
 The package is built in floors; a floor imports only the floors below it
 (``docs/architecture.md``):
