@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test bench venv gl clean
+.PHONY: demo test bench notebooks venv gl clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +31,14 @@ test: venv gl
 
 bench: venv gl
 	$(BIN)/python -m benchmarks
+
+# JupyterLab into .venv (the project's notebooks extra), then open the notebooks
+$(VENV)/.notebooks: pyproject.toml | $(STAMP)
+	$(BIN)/pip install -q -e '.[notebooks]'
+	touch $@
+
+notebooks: $(VENV)/.notebooks gl
+	$(BIN)/jupyter lab notebooks/
 
 clean:
 	rm -rf $(VENV) results *.egg-info

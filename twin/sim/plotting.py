@@ -56,7 +56,9 @@ class Drawn:
         m = self.metrics
         if self.ok:
             return f"{m['rms_planar_error_um']:.3g} um RMS, max {m['max_planar_error_um']:.3g}"
-        return f"{outcome(self.result, self.metrics)} (peak {m['max_planar_error_um']:.4g} um)"
+        peak = m["max_planar_error_um"]
+        return f"{outcome(self.result, self.metrics)} (peak {peak:.0f} um)" if peak >= 100 else \
+            f"{outcome(self.result, self.metrics)} (peak {peak:.3g} um)"
 
 
 def path_panel(ax, runs: list[Drawn], factor: float) -> None:
