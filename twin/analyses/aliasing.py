@@ -259,11 +259,12 @@ def run_command(args) -> int:
         raise UsageError("--controller encoder-pi has no vision to alias; use vision-pi, smith or modified-smith/...")
     s = demo_scenario(base, args.frequency_hz, args.interval_cycles, args.delay_ms, args.duration_s, args.camera,
                       args.amplitude_mm, args.controller)
-    out = Path(args.out) if args.out else Path("results") / f"aliasing-{base.name}"
+    from ..sim.provenance import default_output_dir, write_provenance  # noqa: PLC0415
+    out = Path(args.out) if args.out else default_output_dir(base, "aliasing-")
     check_writable(out, "--out")
     warn_aliasing(s)
     d = aliasing_demo(s)
-    out.mkdir(parents=True, exist_ok=True)
+    write_provenance(out, base, args)
     print(format_demo(d))
     plot_aliasing(d, out / "aliasing.png")
     tmp = out / "aliasing.csv.tmp"

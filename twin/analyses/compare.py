@@ -161,7 +161,7 @@ def write_setup_scenarios(rows, out: Path, command: str) -> None:
 
 
 def run_command(args) -> int:
-    from ..sim.provenance import command_of, default_output_dir, note_replaced, write_scenario  # noqa: PLC0415
+    from ..sim.provenance import command_of, default_output_dir, note_replaced, write_provenance  # noqa: PLC0415
     s = load_scenario(args.scenario, args.set)
     setups = [c.strip() for c in args.controllers.split(",")] if args.controllers else list(DEFAULT_SETUPS)
     variant = "" if setups == list(DEFAULT_SETUPS) else ",".join(setups)
@@ -180,8 +180,7 @@ def run_command(args) -> int:
     write_csv(rows, out / "compare.csv")
     atomic_write_text(out / "compare.json", json.dumps({n: m for n, _, m in rows}, indent=2) + "\n")
     factor = plot_compare(rows, out / "compare.png")
-    toml = out / "scenario.toml"
-    write_scenario(out, s, command, rerun=f"twin compare {toml} --controllers {','.join(setups)}")
+    write_provenance(out, s, args)
     write_setup_scenarios(rows, out, command)
     print(f"wrote {out}/: compare.csv, compare.json, compare.png (deviation x{factor:g}), scenario.toml, "
           f"setups/*/scenario.toml (twin run one to repeat its row)")

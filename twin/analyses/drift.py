@@ -240,8 +240,9 @@ def run_command(args) -> int:
               f" without the corrector; {changed[-1].label} leaves {b['residual_rms_um']['after']:.0f} um of "
               f"{a['residual_rms_um']['after']:.0f} um after the change "
               f"({100 * (1 - b['residual_rms_um']['after'] / a['residual_rms_um']['after']):.0f} % less)")
-    out = Path(args.out) if args.out else Path("results") / f"drift-{s.name}"
-    out.mkdir(parents=True, exist_ok=True)
+    from ..sim.provenance import default_output_dir, write_provenance  # noqa: PLC0415
+    out = Path(args.out) if args.out else default_output_dir(s, "drift-")
+    write_provenance(out, s, args)
     plot_drift(runs, out / "drift.png", f"{s.name}: {s.machine.friction} -> {sched}; {s.controller_label}", tc)
     atomic_write_text(out / "drift.json", json.dumps([r.summary for r in runs], indent=2) + "\n")
     print(f"  wrote {out / 'drift.png'}, {out / 'drift.json'}")

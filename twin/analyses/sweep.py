@@ -369,7 +369,8 @@ def run_command(args) -> int:
         raise UsageError(f"--metric {args.metric}: one of {', '.join(METRIC_COLUMNS)}")
     cases = build_cases(args.scenario, grid, args.set)
     precheck(cases)
-    out = Path(args.out) if args.out else Path("results") / f"sweep-{base.name}"
+    from ..sim.provenance import default_output_dir, write_provenance  # noqa: PLC0415
+    out = Path(args.out) if args.out else default_output_dir(base, "sweep-", json.dumps(args.grid))
     check_writable(out, "--out")
     msg = aliasing_warning(cases)
     if msg:
@@ -377,6 +378,7 @@ def run_command(args) -> int:
     keys = [k for k, _ in grid]
     print(f"sweep {base.name}: {len(cases)} cases ({' x '.join(f'{len(v)} {k}' for k, v in grid)}), "
           f"{min(workers, len(cases))} workers", file=sys.stderr)
+    write_provenance(out, base, args)
     res = run_sweep(cases, keys, out / "sweep.csv", workers=workers)
     print(format_summary(res, args.metric))
     tmp = out / "sweep.json.tmp"

@@ -30,8 +30,8 @@ from ..errors import ScenarioError
 from ..paths import atomic_write_text
 from ..scenario import Scenario, load_scenario
 
-__all__ = ["twin_version", "command_of", "scenario_digest", "default_output_dir", "note_replaced",
-           "write_scenario", "write_command", "SCENARIO_FILE"]
+__all__ = ["twin_version", "command_of", "rerun_line", "scenario_digest", "default_output_dir", "note_replaced",
+           "write_scenario", "write_provenance", "write_command", "SCENARIO_FILE"]
 
 SCENARIO_FILE = "scenario.toml"
 _REPO = Path(__file__).resolve().parents[2]
@@ -59,6 +59,34 @@ def command_of(args=None) -> str:
     """The command line that is running: ``args.command_line`` (set by :func:`twin.cli.main`) or argv."""
     line = getattr(args, "command_line", None)
     return line or "twin " + shlex.join(sys.argv[1:])
+
+
+def rerun_line(args, toml: Path | str) -> str:
+    """The command line with the scenario replaced by ``toml`` and its ``--set`` (now in the file) and
+    ``--out`` dropped: the command that repeats the run from the folder."""
+    words = shlex.split(command_of(args))
+    out, skip, replaced = [], False, False
+    for w in words:
+        if skip:
+            skip = False
+        elif w in ("--set", "--out"):
+            skip = True
+        elif w.startswith(("--set=", "--out=")):
+            pass
+        elif not replaced and w == getattr(args, "scenario", None):
+            out.append(str(toml))
+            replaced = True
+        else:
+            out.append(w)
+    return shlex.join(out)
+
+
+def write_provenance(out_dir: Path | str, s: Scenario | None, args) -> Path:
+    """What a command's folder records: ``scenario.toml`` (its scenario, with the line that repeats it), or
+    ``command.txt`` for a command without one."""
+    if s is None:
+        return write_command(out_dir, command_of(args))
+    return write_scenario(out_dir, s, command_of(args), rerun=rerun_line(args, Path(out_dir) / SCENARIO_FILE))
 
 
 def scenario_digest(s: Scenario, variant: str = "") -> str:

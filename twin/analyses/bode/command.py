@@ -49,7 +49,8 @@ def run_command(args) -> int:
         raise UsageError("--settle-s >= 0, --min-periods >= 1, --max-window-s > 0 and --workers >= 1")
     if max(freqs) * base.control_period_s > 0.25:
         raise UsageError(f"--frequencies: at most {0.25 / base.control_period_s:g} Hz (four control cycles a period)")
-    out = Path(args.out) if args.out else Path("results") / f"bode-{base.name}"
+    from ...sim.provenance import default_output_dir, write_provenance  # noqa: PLC0415
+    out = Path(args.out) if args.out else default_output_dir(base, "bode-")
     _check_out(out)
     # every set-up scenario built (validated) before any run: bad combinations exit 2 here
     for name in setups:
@@ -58,7 +59,7 @@ def run_command(args) -> int:
     curves = bode(base, setups, freqs, args.amplitude_mm, args.camera, args.workers, True, args.delay_ms,
                   args.interval_cycles, args.path_prediction, args.corrector_gain,
                   settle_s=args.settle_s, min_periods=args.min_periods, max_window_s=args.max_window_s)
-    out.mkdir(parents=True, exist_ok=True)
+    write_provenance(out, base, args)
     print(format_table(curves, args.amplitude_mm))
     write_csv(curves, out / "bode.csv")
     nyq = None

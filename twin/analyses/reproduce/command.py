@@ -32,4 +32,7 @@ def add_arguments(q, scenario_args) -> None:
 
 
 def run_command(args) -> int:
-    return cli_main(args.tables or None, args.out, workers=args.workers, duration_s=args.duration_s)
+    from ...sim.provenance import write_provenance  # noqa: PLC0415
+    status = cli_main(args.tables or None, args.out, workers=args.workers, duration_s=args.duration_s)
+    write_provenance(args.out, None, args)
+    return status

@@ -215,4 +215,6 @@ def run_command(args) -> int:
         raise UsageError("twin stability: --set needs a SCENARIO")
     run_stability(s, args.out, simulate_check=not args.no_sims, robustness=not args.no_robustness,
                   grid=args.grid, workers=args.workers)
+    from ...sim.provenance import write_provenance  # noqa: PLC0415
+    write_provenance(args.out, s, args)
     return 0

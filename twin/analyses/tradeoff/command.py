@@ -114,8 +114,9 @@ def run_command(args) -> int:
     if not ns or ns[0] < 1:
         raise UsageError("--n: frames averaged must be >= 1")
     timing = TimingModel(args.base_ms, args.frame_ms)
-    out = Path(args.out) if args.out else Path("results") / f"tradeoff-{s.name}"
-    out.mkdir(parents=True, exist_ok=True)
+    from ...sim.provenance import default_output_dir, write_provenance  # noqa: PLC0415
+    out = Path(args.out) if args.out else default_output_dir(s, "tradeoff-")
+    write_provenance(out, s, args)
     print(f"twin tradeoff {s.name}: {timing.describe()}")
     cams = camera_accuracies(_parse_cameras(args.cameras, s), args.accuracy, printer=print)
     for c in cams:

@@ -63,6 +63,20 @@ def _camera_key(cfg: dict, ns, n_poses, seed) -> str:
     return hashlib.sha1(src.encode()).hexdigest()[:16]
 
 
+def _accuracy_entry(sensor_overrides: dict, ns, n_poses: int, seed: int):
+    """(sensor config, its camera keys, label, cache file) of one camera configuration."""
+    from dataclasses import replace  # noqa: PLC0415
+
+    from ...paths import cache_dir  # noqa: PLC0415
+    from ...scenario import SensorConfig  # noqa: PLC0415
+    cfg = replace(SensorConfig(kind="camera"), **sensor_overrides)
+    cfg_d = {k: v for k, v in asdict(cfg).items() if k.startswith(("camera_", "read_noise", "shot", "full_well",
+                                                                    "exposure", "blur", "defocus", "distortion",
+                                                                    "target"))}
+    label = f"{cfg.camera_width_px}x{cfg.camera_height_px}, {cfg.read_noise_dn:g} DN"
+    return cfg, cfg_d, label, cache_dir() / f"tradeoff-accuracy-{_camera_key(cfg_d, ns, n_poses, seed)}.json"
+
+
 def measure_accuracy(sensor_overrides: dict, ns=(1, 4, 16), n_poses: int = 16, seed: int = 0,
                      use_cache: bool = True) -> CameraAccuracy:
     """Render and measure one camera configuration at N = ``ns`` frames and fit sigma(N).
@@ -72,19 +86,9 @@ def measure_accuracy(sensor_overrides: dict, ns=(1, 4, 16), n_poses: int = 16, s
     averaged, the error against the truth.  Cached per configuration under
     ``$TWIN_CACHE`` (or ``~/.cache/twin``).
     """
-    from dataclasses import replace  # noqa: PLC0415
-
     from ...machine.table import XYTable  # noqa: PLC0415
-    from ...paths import cache_dir  # noqa: PLC0415
-    from ...scenario import SensorConfig  # noqa: PLC0415
     from ..accuracy import camera_sensor_on, random_poses  # noqa: PLC0415 - the same procedure
-    cfg = replace(SensorConfig(kind="camera"), **sensor_overrides)
-    cfg_d = {k: v for k, v in asdict(cfg).items() if k.startswith(("camera_", "read_noise", "shot", "full_well",
-                                                                    "exposure", "blur", "defocus", "distortion",
-                                                                    "target"))}
-    label = f"{cfg.camera_width_px}x{cfg.camera_height_px}, {cfg.read_noise_dn:g} DN"
-    key = _camera_key(cfg_d, ns, n_poses, seed)
-    path = cache_dir() / f"tradeoff-accuracy-{key}.json"
+    cfg, cfg_d, label, path = _accuracy_entry(sensor_overrides, ns, n_poses, seed)
     if use_cache and path.is_file():
         try:
             return CameraAccuracy(**json.loads(path.read_text()))
@@ -155,8 +159,10 @@ def camera_accuracies(cameras, accuracy: str = "measured", ns=(1, 4, 16), n_pose
         if accuracy == "model":
             out.append(model_accuracy(w, h, rn))
         else:
+            overrides = {"camera_width_px": int(w), "camera_height_px": int(h), "read_noise_dn": float(rn)}
             if printer:
-                printer(f"  measuring the camera path at {w}x{h}, {rn:g} DN (N = {', '.join(map(str, ns))}; cached) ...")
-            out.append(measure_accuracy({"camera_width_px": int(w), "camera_height_px": int(h),
-                                         "read_noise_dn": float(rn)}, ns, n_poses, seed))
+                cached = _accuracy_entry(overrides, ns, n_poses, seed)[3].is_file()
+                printer(f"  camera path at {w}x{h}, {rn:g} DN (N = {', '.join(map(str, ns))}): " +
+                        ("from the cache" if cached else "rendering and measuring (kept in the cache) ..."))
+            out.append(measure_accuracy(overrides, ns, n_poses, seed))
     return out
