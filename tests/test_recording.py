@@ -267,9 +267,9 @@ def test_compare_recording_scales_names_and_tabulates(tmp_path, capsys):
     assert top < 1000.0 < metrics["vision-pi"]["max_planar_error_um"]      # not flattened by the diverged run
     assert top >= max(metrics[k]["max_planar_error_um"] for k in completed)
     assert "compare/not_completed_um" in views
-    # the PNG's factor: a quarter of the path's 1 mm span for the worst completed RMS (23 um), on the 1-2-5 scale
-    assert "compare.png (deviation x10)" in capsys.readouterr().out
-    assert views["xy"].name.endswith("deviation x10")
+    # the PNG's factor: the worst completed peak (85 um) at most at half the path's 1 mm span, on the 1-2-5 scale
+    assert "compare.png (deviation x5)" in capsys.readouterr().out
+    assert views["xy"].name.endswith("deviation x5")
     info = listing.texts["/info"]
     assert "**Main run: smith+corrector**" in info and "table (3D, m): smith+corrector" in views["world"].name
     for k in metrics:

@@ -31,8 +31,10 @@ __all__ = ["moving_axes", "path_span_m", "peak_error_m", "outcome", "completed",
 DIVERGED_SPAN_FRACTION = 0.25
 DIVERGED_FLOOR_M = 1e-4
 
-#: the worst completed set-up's RMS deviation is drawn at this fraction of the path's span
+#: the worst completed set-up's RMS deviation is drawn at this fraction of the path's span, and its
+#: peak at most at this one (a program's rapids can have peaks ten times their RMS)
 MAGNIFIED_SPAN_FRACTION = 0.25
+MAGNIFIED_PEAK_FRACTION = 0.5
 
 
 def moving_axes(reference_m: np.ndarray, tol_m: float = 1e-9) -> list[int]:
@@ -83,19 +85,24 @@ def nice_factor(x: float) -> float:
 
 
 def magnification(runs) -> float:
-    """One factor for every set-up: the worst completed RMS deviation drawn at a quarter of the span.
+    """One factor for every set-up: the worst completed RMS deviation drawn at a quarter of the
+    span, and no completed peak beyond half of it (1-2-5 scale).
 
     ``runs``: (RunResult, metrics) pairs of the same reference.
     """
-    runs = list(runs)
+    runs = [(r, m) for r, m in runs if completed(r, m)]
     if not runs:
         return 1.0
     span = path_span_m(runs[0][0].reference_m)
-    rms = [(r, m.get("rms_planar_error_um", math.nan)) for r, m in runs]
-    worst = [e * 1e-6 for (r, e), (_, m) in zip(rms, runs) if completed(r, m) and math.isfinite(e) and e > 0]
-    if not worst or span <= 0:
+    rms = [m.get("rms_planar_error_um", math.nan) * 1e-6 for _, m in runs]
+    rms = [e for e in rms if math.isfinite(e) and e > 0]
+    peak = max(peak_error_m(r) for r, _ in runs)
+    if not rms or span <= 0:
         return 1.0
-    return nice_factor(MAGNIFIED_SPAN_FRACTION * span / max(worst))
+    limit = MAGNIFIED_SPAN_FRACTION * span / max(rms)
+    if math.isfinite(peak) and peak > 0:
+        limit = min(limit, MAGNIFIED_PEAK_FRACTION * span / peak)
+    return nice_factor(limit)
 
 
 def deviation_path_mm(r: RunResult, factor: float) -> np.ndarray:

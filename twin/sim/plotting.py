@@ -86,15 +86,24 @@ def path_panel(ax, runs: list[Drawn], factor: float) -> None:
         return
     ref = r0.reference_m * 1e3
     ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1, label="reference")
+    # the frame: the reference and a margin of 30 % of its span; a run's excursions beyond it (a rapid's
+    # following error, magnified) are cut, so they cannot shrink the rest to a dot
+    lo, hi = ref.min(axis=0), ref.max(axis=0)
+    margin = 0.3 * max(float(np.max(hi - lo)), 1e-3)
+    cut = False
     for d in runs:
         if d.ok:
             keep = d.result.t_s >= d.result.scenario.run.warmup_s
             p = deviation_path_mm(d.result, factor)[keep]
             ax.plot(p[:, 0], p[:, 1], color=d.colour, lw=1)
-    ax.set_aspect("equal", adjustable="datalim")
+            cut = cut or bool(np.any(p < lo - margin) or np.any(p > hi + margin))
+    ax.set_xlim(lo[0] - margin, hi[0] + margin)
+    ax.set_ylim(lo[1] - margin, hi[1] + margin)
+    ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
-    ax.set_title(f"true tool path, deviation from the reference x{factor:g}")
+    ax.set_title(f"true tool path, deviation from the reference x{factor:g}"
+                 + ("\n(excursions beyond the frame cut)" if cut else ""))
     ax.legend(fontsize=7, loc="center" if _encloses_centre(ref) else "best")
 
 

@@ -23,7 +23,7 @@ Entity paths (units in the names; time on the timeline ``sim_time``, seconds)::
     voltage/{x,y}_v                           motor voltages
     xy                                        ViewCoordinates RIGHT_HAND_Z_UP: the XY plane, +y up
     xy/reference, xy/true, xy/encoder          XY paths, LineStrips3D at z = 0 (mm)
-    xy/true_magnified                         reference + error_gain * (true - reference)
+    xy/true_magnified                         the deviation x error_gain (one axis: drawn across it)
     xy/measured                               valid vision measurements, Points3D (mm)
     xy/tool, xy/target                        moving markers (mm)
     vision/measured/{x,y}_mm                  measurement at its capture time    (sensor != encoder)
@@ -34,9 +34,13 @@ Entity paths (units in the names; time on the timeline ``sim_time``, seconds)::
     vision/timing/release_time_s              release time (= sim_time), at release
     vision/timing/delay_ms                    release - capture, at release
     lcd/texture                               the LCD texture image (if given)
-    compare/planar_error_um/<slug>, compare/{x,y}_mm/<slug>   each compared run (slug: entity_slug)
-    xy/compare/<slug>                         its true XY path
-    info                                      TextDocument: scenario, controller, flags
+    compare/planar_error_um/<slug>            each compared run that completed (slug: entity_slug)
+    compare/not_completed_um/<slug>           ... that diverged or stopped (a view of its own)
+    compare/{x,y}_mm/<slug>                   its true position
+    xy/compare/<slug>                         its deviation path, the same factor as xy/true_magnified
+    info                                      TextDocument: scenario, controller, figures (per set-up)
+
+``python -m twin.sim.recording FILE.rrd`` lists a recording (:mod:`.listing`).
 
 Examples
 --------
