@@ -22,7 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from .deviation import completed, deviation_path_mm, magnification, moving_axes, outcome  # noqa: E402
 from .result import RunResult  # noqa: E402
 
-__all__ = ["plt", "save_figure", "Drawn", "path_panel", "error_panel", "plot_run"]
+__all__ = ["plt", "save_figure", "Drawn", "path_panel", "error_panel", "comparison_error_panels", "plot_run"]
 
 _FLOOR_UM = 1e-2        # bottom of the log error scales (the encoder's 0.25 um count is far above)
 
@@ -61,13 +61,13 @@ class Drawn:
             f"{outcome(self.result, self.metrics)} (peak {peak:.3g} um)"
 
 
-def path_panel(ax, runs: list[Drawn], factor: float) -> None:
+def path_panel(ax, runs: list[Drawn], factor: float, every_run: bool = False) -> None:
     """Where the tool went against the reference.
 
     Two moving axes: the XY path, each completed run's deviation ``factor`` times (one
     factor for all, in the title).  One axis: the deviation along it (um) against the
     position (mm), the classic lead-error / reversal plot.  Runs that did not complete are
-    left out (named in the error panels).
+    left out (named in the error panels) unless ``every_run`` (a plot of one run).
     """
     r0 = runs[0].result
     axes = moving_axes(r0.reference_m)
@@ -75,7 +75,7 @@ def path_panel(ax, runs: list[Drawn], factor: float) -> None:
         a = axes[0]
         name = "xy"[a]
         for d in runs:
-            if d.ok:
+            if d.ok or every_run:
                 keep = d.result.t_s >= d.result.scenario.run.warmup_s
                 ref = d.result.reference_m[keep, a]
                 ax.plot(ref * 1e3, (d.result.true_m[keep, a] - ref) * 1e6, color=d.colour, lw=0.8)
@@ -92,7 +92,7 @@ def path_panel(ax, runs: list[Drawn], factor: float) -> None:
     margin = 0.3 * max(float(np.max(hi - lo)), 1e-3)
     cut = False
     for d in runs:
-        if d.ok:
+        if d.ok or every_run:
             keep = d.result.t_s >= d.result.scenario.run.warmup_s
             p = deviation_path_mm(d.result, factor)[keep]
             ax.plot(p[:, 0], p[:, 1], color=d.colour, lw=1)
@@ -165,7 +165,7 @@ def plot_run(r: RunResult, metrics: dict, path: Path) -> None:
     me = Drawn(s.controller_label, r, metrics, "C0")
     factor = magnification([(r, metrics)])
     fig, ((ax_path, ax_pos), (ax_err, ax_u)) = plt.subplots(2, 2, figsize=(13, 8.5), layout="constrained")
-    path_panel(ax_path, [me], factor)
+    path_panel(ax_path, [me], factor, every_run=True)
     axes = moving_axes(r.reference_m) or [0]
     for a in axes:
         name = "xy"[a]
