@@ -268,7 +268,7 @@ def test_compare_recording_scales_names_and_tabulates(tmp_path, capsys):
     assert top >= max(metrics[k]["max_planar_error_um"] for k in completed)
     assert "compare/not_completed_um" in views
     # the PNG's factor: the worst completed peak (85 um) at most at half the path's 1 mm span, on the 1-2-5 scale
-    assert "compare.png (deviation x5)" in capsys.readouterr().out
+    assert "every set-up (deviation x5)" in capsys.readouterr().out
     assert views["xy"].name.endswith("deviation x5")
     info = listing.texts["/info"]
     assert "**Main run: smith+corrector**" in info and "table (3D, m): smith+corrector" in views["world"].name

@@ -182,13 +182,15 @@ def run_command(args) -> int:
     factor = plot_compare(rows, out / "compare.png")
     write_provenance(out, s, args)
     write_setup_scenarios(rows, out, command)
-    print(f"wrote {out}/: compare.csv, compare.json, compare.png (deviation x{factor:g}), scenario.toml, "
+    from ..sim.deviation import moving_axes  # noqa: PLC0415
+    shown = f"deviation x{factor:g}" if len(moving_axes(rows[0][1].reference_m)) == 2 else "deviation against position"
+    print(f"wrote {out}/: compare.csv, compare.json, compare.png ({shown}), scenario.toml, "
           f"setups/*/scenario.toml (twin run one to repeat its row)")
     if args.rerun:
         from ..sim.recording import write_recording  # noqa: PLC0415 - rerun only when asked for
         name, main, metrics = main_run(rows)
         write_recording(main, Path(args.rerun), camera_frames=main.camera_frames, extra_paths={n: r for n, r, _ in rows},
                         metrics=metrics, extra_metrics={n: m for n, _, m in rows}, main_label=name, error_gain=factor)
-        print(f"wrote {args.rerun}: every set-up, main run {name} with its {len(main.camera_frames)} camera frames "
-              f"(open it with: rerun {args.rerun})")
+        print(f"wrote {args.rerun}: every set-up (deviation x{factor:g}), main run {name} with its "
+              f"{len(main.camera_frames)} camera frames (open it with: rerun {args.rerun})")
     return 0

@@ -26,9 +26,10 @@ from .result import RunResult
 __all__ = ["moving_axes", "path_span_m", "peak_error_m", "outcome", "completed", "nice_factor",
            "magnification", "deviation_path_mm", "DIVERGED_SPAN_FRACTION", "DIVERGED_FLOOR_M"]
 
-#: a run whose peak error after the warm-up exceeds this fraction of the path's span (and
-#: the floor) has lost its reference: it is shown as diverged, not scaled with the others
-DIVERGED_SPAN_FRACTION = 0.25
+#: a run whose peak error after the warm-up exceeds the path's own span (and the floor) has
+#: lost its reference: it is shown as diverged, not scaled with the others (a bad but bounded
+#: run, e.g. a drifted model's 1 mm on a 2 mm sine, is a result and stays with them)
+DIVERGED_SPAN_FRACTION = 1.0
 DIVERGED_FLOOR_M = 1e-4
 
 #: the worst completed set-up's RMS deviation is drawn at this fraction of the path's span, and its

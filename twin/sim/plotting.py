@@ -55,10 +55,13 @@ class Drawn:
         """RMS and max for a run that completed; for the others their status (not a figure) and the peak."""
         m = self.metrics
         if self.ok:
-            return f"{m['rms_planar_error_um']:.3g} um RMS, max {m['max_planar_error_um']:.3g}"
-        peak = m["max_planar_error_um"]
-        return f"{outcome(self.result, self.metrics)} (peak {peak:.0f} um)" if peak >= 100 else \
-            f"{outcome(self.result, self.metrics)} (peak {peak:.3g} um)"
+            return f"{_um(m['rms_planar_error_um'])} um RMS, max {_um(m['max_planar_error_um'])}"
+        return f"{outcome(self.result, self.metrics)} (peak {_um(m['max_planar_error_um'])} um)"
+
+
+def _um(x: float) -> str:
+    """Three significant digits, never in exponent form (1230, not 1.23e+03)."""
+    return f"{x:.3g}" if abs(x) < 1000 else f"{x:.0f}"
 
 
 def path_panel(ax, runs: list[Drawn], factor: float, every_run: bool = False) -> None:
@@ -156,7 +159,7 @@ def comparison_error_panels(fig, spec_ok, spec_bad, runs: list[Drawn], scenario_
                 warmup, legend_cols=2 if len(good) > 3 else 1)
     if bad and spec_bad is not None:
         error_panel(fig.add_subplot(spec_bad), _run_curves(bad), "set-ups that did not complete (own scale)", warmup,
-                    warmup_label=False, decades_per_row=1.0)
+                    legend_cols=2 if len(bad) > 2 else 1, warmup_label=False, decades_per_row=1.0)
 
 
 def plot_run(r: RunResult, metrics: dict, path: Path) -> None:
