@@ -48,7 +48,10 @@ import numpy as np
 
 from .errors import ScenarioError
 
-__all__ = ["Toolpath", "plan_program", "read_points", "load_toolpath"]
+__all__ = ["Toolpath", "plan_program", "read_points", "load_toolpath", "check_toolpath_file", "GCODE_SUFFIXES"]
+
+#: trajectory.path suffixes read as G-code; ``.csv`` is a table of t_s, x_mm, y_mm
+GCODE_SUFFIXES = (".nc", ".ngc", ".gcode", ".tap", ".cnc")
 
 _WORD = re.compile(r"([A-Z])\s*([-+]?(?:\d+\.?\d*|\.\d+))")
 _COMMENT = re.compile(r"\([^)]*\)|;.*$")
@@ -318,6 +321,21 @@ def read_points(path: Path | str) -> Toolpath:
         return np.column_stack([np.interp(q, t, xy[:, 0]), np.interp(q, t, xy[:, 1])])
 
     return Toolpath(t, evaluate, t[-1], f"{path.name}: {len(t)} points over {t[-1]:.1f} s")
+
+
+def check_toolpath_file(path: str) -> str:
+    """``trajectory.path`` checked at load time (a readable CSV or G-code file): its absolute path."""
+    if not path:
+        raise ScenarioError('trajectory.kind = "file" needs trajectory.path: a CSV (t_s, x_mm, y_mm) or a G-code '
+                            f"program ({', '.join(GCODE_SUFFIXES)})")
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError(f"trajectory.path = {path!r}: file not found (a path relative to the scenario file, "
+                            "or to the working folder in --set)")
+    if p.suffix.lower() not in (".csv", *GCODE_SUFFIXES):
+        raise ScenarioError(f"trajectory.path = {path!r}: unknown kind of file; use .csv (t_s, x_mm, y_mm) or "
+                            f"G-code ({', '.join(GCODE_SUFFIXES)})")
+    return str(p.resolve())
 
 
 def load_toolpath(cfg) -> Toolpath:
