@@ -30,7 +30,7 @@ def add_arguments(q, scenario_args) -> None:
                    help="set-ups run on every machine, named as in `twin compare` (default "
                         f"{','.join(DEFAULT_SETUPS)})")
     q.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
-    q.add_argument("--out", metavar="DIR", help="output folder (default results/montecarlo-SCENARIO)")
+    q.add_argument("--out", metavar="DIR", help="output folder (default results/montecarlo-SCENARIO-DIGEST)")
     q.add_argument("--resume", metavar="DIR", help="finish the interrupted study in DIR (the same command as "
                    "before): cases already in its CSV are not run again")
     add_engine_arguments(q, workers_default=None)
@@ -47,7 +47,9 @@ def run_command(args) -> int:
         raise UsageError(f"--seed {args.seed}: at least 0")
     pool = pool_from_args(args)
     cases, keys, _ = build_study(args.scenario, args.set, varies, args.samples, args.seed, setups)
-    out = output_folder(args, Path("results") / f"montecarlo-{base.name}")
+    from ...sim.provenance import default_output_dir, write_provenance  # noqa: PLC0415
+    variant = json.dumps([args.samples, args.vary, args.seed, setups])
+    out = output_folder(args, lambda: default_output_dir(base, "montecarlo-", variant))
     check_writable(out, "--out")
     pool.connect()
     precheck(cases, flag="--controllers")
@@ -56,6 +58,7 @@ def run_command(args) -> int:
             "cases": len(cases), "fingerprint": plan_fingerprint(cases)}
     out.mkdir(parents=True, exist_ok=True)
     begin_record(out / "montecarlo.json", plan, bool(args.resume))
+    write_provenance(out, base, args)
     print(f"montecarlo {base.name}: {args.samples} machines x {len(setups)} set-ups = {len(cases)} cases on "
           f"{pool.describe(len(cases))}", file=sys.stderr)
     csv_path = out / "montecarlo.csv"

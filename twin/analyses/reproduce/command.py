@@ -34,7 +34,10 @@ def add_arguments(q, scenario_args) -> None:
 
 
 def run_command(args) -> int:
+    from ...sim.provenance import write_provenance  # noqa: PLC0415
     pool = pool_from_args(args)
     pool.connect()
-    return cli_main(args.tables or None, args.out, workers=pool.workers, duration_s=args.duration_s,
-                    scheduler=pool.address)
+    status = cli_main(args.tables or None, args.out, workers=pool.workers, duration_s=args.duration_s,
+                      scheduler=pool.address)
+    write_provenance(args.out, None, args)
+    return status

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -29,8 +30,8 @@ def format_summary(res: SweepResult, metric: str = "rms_planar_error_um", limit:
     return "\n".join(lines)
 
 
-def output_folder(args, default: Path) -> Path:
-    """``--resume DIR`` (which is also the output) or ``--out DIR`` or ``default``."""
+def output_folder(args, default) -> Path:
+    """``--resume DIR`` (which is also the output) or ``--out DIR`` or ``default()``."""
     if args.resume:
         out = Path(args.resume)
         if args.out and Path(args.out).resolve() != out.resolve():
@@ -38,7 +39,7 @@ def output_folder(args, default: Path) -> Path:
         if not out.is_dir():
             raise UsageError(f"--resume {args.resume}: no such folder (give the --out of the interrupted run)")
         return out
-    return Path(args.out) if args.out else default
+    return Path(args.out) if args.out else Path(default())
 
 
 def finish_message(res: SweepResult, csv_path: Path) -> str:
@@ -82,7 +83,8 @@ def run_command(args) -> int:
     if args.metric not in METRIC_COLUMNS:
         raise UsageError(f"--metric {args.metric}: one of {', '.join(METRIC_COLUMNS)}")
     cases = build_cases(args.scenario, grid, args.set)
-    out = output_folder(args, Path("results") / f"sweep-{base.name}")
+    from ...sim.provenance import default_output_dir, write_provenance  # noqa: PLC0415
+    out = output_folder(args, lambda: default_output_dir(base, "sweep-", json.dumps(args.grid)))
     check_writable(out, "--out")
     pool.connect()
     precheck(cases)
@@ -94,6 +96,7 @@ def run_command(args) -> int:
             "cases": len(cases), "fingerprint": plan_fingerprint(cases)}
     out.mkdir(parents=True, exist_ok=True)
     begin_record(out / "sweep.json", plan, bool(args.resume))
+    write_provenance(out, base, args)
     print(f"sweep {base.name}: {len(cases)} cases ({' x '.join(f'{len(v)} {k}' for k, v in grid)}) on "
           f"{pool.describe(len(cases))}", file=sys.stderr)
     res = run_sweep(cases, keys, out / "sweep.csv", pool=pool, resume=bool(args.resume))

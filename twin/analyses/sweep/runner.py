@@ -192,7 +192,7 @@ def run_sweep(cases: list[SweepCase], keys: list[str], out_csv: Path | None = No
     bar = None
     if progress:
         from ...progress import progress_bar  # noqa: PLC0415
-        bar = progress_bar(len(cases), label, "case", initial=resumed)
+        bar = progress_bar(len(todo), label, "case")      # the cases this run has left
     interrupted = False
     pool = pool if pool is not None else Pool(workers, scheduler)
     engine = pool.describe(len(todo))

@@ -117,8 +117,9 @@ def run_command(args) -> int:
     timing = TimingModel(args.base_ms, args.frame_ms)
     pool = pool_from_args(args)
     pool.connect()
-    out = Path(args.out) if args.out else Path("results") / f"tradeoff-{s.name}"
-    out.mkdir(parents=True, exist_ok=True)
+    from ...sim.provenance import default_output_dir, write_provenance  # noqa: PLC0415
+    out = Path(args.out) if args.out else default_output_dir(s, "tradeoff-")
+    write_provenance(out, s, args)
     print(f"twin tradeoff {s.name}: {timing.describe()}")
     cams = camera_accuracies(_parse_cameras(args.cameras, s), args.accuracy, printer=print)
     for c in cams:
