@@ -27,6 +27,8 @@ from pathlib import Path
 from typing import Any
 
 from .errors import ScenarioError
+from .scenario_checks import check_consistency
+from .scenario_text import toml_text
 
 __all__ = [
     "Scenario",
@@ -36,6 +38,8 @@ __all__ = [
     "SensorConfig",
     "ControllerConfig",
     "PlantConfig",
+    "DriveConfig",
+    "AxesConfig",
     "SCENARIO_DIR",
     "load_scenario",
     "list_scenarios",
@@ -78,11 +82,12 @@ class RunConfig:
     seed: int = _f(0, 0, 2**32 - 1, "seed of every random stream in the run")
     warmup_s: float = _f(1.0, 0.0, 3600.0, "start-up excluded from the RMS metrics")
     summary: str = field(default="", metadata={"doc": "one line shown by `twin list`"})
+    name: str = field(default="", metadata={"doc": "the scenario's name in outputs (empty: the file's name)"})
 
 
 @dataclass
 class TrajectoryConfig:
-    kind: str = _c("sine", ("sine", "circle", "ramp", "random", "hold"))
+    kind: str = _c("sine", ("sine", "circle", "ramp", "random", "hold", "file"))
     direction: str = _c("ccw", ("ccw", "cw"), "circle: counter-clockwise or clockwise (seen from +z, y up)")
     lead_in_deg: float = _f(0.0, 0.0, 720.0, "circle: arc run before the start point at the bottom of the "
                             "circle (the ISO 230-4 lead-in; the circle passes the bottom after it)")
@@ -94,6 +99,14 @@ class TrajectoryConfig:
                             metadata={"length": 2, "range": (-50.0, 50.0), "doc": "centre [x, y]"})
     bandwidth_hz: float = _f(0.5, 0.01, 50.0, "random: highest frequency present")
     corner_s: float = _f(0.1, 0.0, 10.0, "ramp: rounding of the reversals")
+    path: str = field(default="", metadata={
+        "doc": "file: a CSV (t_s, x_mm, y_mm) or a G-code program (.nc/.ngc/.gcode/.tap: G0-G3, F in mm/min); "
+               "relative to the scenario file, or to the working folder in --set"})
+    rapid_mm_min: float = _f(1500.0, 1.0, 1e6, "file: G0 traverse rate")
+    max_feed_mm_min: float = _f(1500.0, 1.0, 1e6, "file: the axes' feed limit (F above it is clipped)")
+    acceleration_mm_s2: float = _f(200.0, 0.1, 1e6, "file: path acceleration limit (also centripetal on arcs)")
+    junction_deviation_mm: float = _f(0.01, 0.0, 10.0,
+                                      "file: corner blending: how far a corner's arc may cut it (0: exact stop)")
 
 
 @dataclass
@@ -187,6 +200,33 @@ class PlantConfig:
     kind: str = _c("mujoco", ("mujoco", "transfer-function"))
 
 
+@dataclass
+class DriveConfig:
+    """Motor + screw of each axis (both alike: the predictors hold one model for both)."""
+
+    lead_mm: float = _f(2.0, 0.1, 100.0, "screw lead, mm per revolution")
+    torque_constant_nm_per_a: float = _f(0.064, 1e-4, 10.0, "motor torque constant Kt")
+    back_emf_v_s_per_rad: float = _f(-1.0, -1.0, 10.0, "back-EMF constant Ke (-1: equal to Kt, as in SI units)")
+    resistance_ohm: float = _f(4.0, 0.01, 1000.0, "armature resistance (inductance neglected)")
+    rotor_inertia_kg_m2: float = _f(2.5e-5, 1e-8, 1.0, "rotor + screw + coupling inertia")
+    viscous_nm_s_per_rad: float = _f(2.4e-4, 0.0, 1.0, "bearing viscous loss")
+    voltage_limit_v: float = _f(10.0, 0.1, 1000.0, "amplifier output limit (the PI clips at it too)")
+    nut_friction_scale: float = _f(1.0, 0.0, 100.0, "screw/nut Coulomb friction over the machine.friction "
+                                   "preset's (e.g. a preloaded ballscrew nut's drag torque over a greased leadscrew's)")
+
+
+@dataclass
+class AxesConfig:
+    """What moves on each guideway, [x, y]: X carries the whole Y axis as well."""
+
+    carriage_mass_kg: list = field(default_factory=lambda: [2.0, 1.5], metadata={
+        "length": 2, "range": (0.01, 1000.0), "doc": "carriage plate masses [x, y] (the Y stack rides on X)"})
+    guideway_friction_n: list = field(default_factory=lambda: [1.0, 1.0], metadata={
+        "length": 2, "range": (0.0, 1000.0), "doc": "guideway Coulomb friction [x, y]"})
+    guideway_viscous_n_s_per_m: list = field(default_factory=lambda: [2.0, 2.0], metadata={
+        "length": 2, "range": (0.0, 1e5), "doc": "guideway viscous friction [x, y]"})
+
+
 SECTIONS = {
     "run": RunConfig,
     "trajectory": TrajectoryConfig,
@@ -194,6 +234,8 @@ SECTIONS = {
     "sensor": SensorConfig,
     "controller": ControllerConfig,
     "plant": PlantConfig,
+    "drive": DriveConfig,
+    "axes": AxesConfig,
 }
 
 
@@ -208,6 +250,8 @@ class Scenario:
     sensor: SensorConfig = field(default_factory=SensorConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
+    drive: DriveConfig = field(default_factory=DriveConfig)
+    axes: AxesConfig = field(default_factory=AxesConfig)
 
     @property
     def control_period_s(self) -> float:
@@ -239,6 +283,17 @@ class Scenario:
 
     def to_dict(self) -> dict:
         return {k: dataclasses.asdict(getattr(self, k)) for k in SECTIONS}
+
+    def to_toml(self, header: str = "") -> str:
+        """The resolved scenario as TOML, every key (overrides applied), ``header`` as comments.
+
+        ``load_scenario`` of the text gives this scenario back, name included.
+
+        >>> s = load_scenario("default", ["sensor.delay_ms=100"])
+        >>> "delay_ms = 100.0" in s.to_toml()
+        True
+        """
+        return toml_text(self.to_dict(), header)
 
     def replace(self, **sections_overrides: dict) -> "Scenario":
         """A copy with some keys changed: ``s.replace(sensor={"delay_ms": 100})``."""
@@ -310,6 +365,9 @@ def load_scenario(name_or_path: str = "default", overrides: list[str] | tuple = 
             raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
         name, source = path.stem, path.name
     raw = {k: dict(v) if isinstance(v, dict) else v for k, v in raw.items()}
+    if source != "defaults" and isinstance(raw.get("trajectory"), dict) and isinstance(raw["trajectory"].get("path"), str):
+        # a part program named in a scenario file sits beside it (an absolute path stays as it is)
+        raw["trajectory"]["path"] = str(path.parent / raw["trajectory"]["path"]) if raw["trajectory"]["path"] else ""
     for text in overrides:
         section, key, value = parse_override(text)
         if section not in SECTIONS:
@@ -335,8 +393,9 @@ def _build(raw: dict, name: str, source: str) -> Scenario:
                 raise ScenarioError(f"unknown key {sec}.{key} ({source}); allowed in [{sec}]: {allowed}")
             kwargs[key] = _check(f"{sec}.{key}", fields[key], value)
         sections[sec] = cls(**kwargs)
-    scenario = Scenario(name=name, **sections)
-    _check_consistency(scenario)
+    sections["run"].name = sections["run"].name or name      # the name travels with the keys (to_toml)
+    scenario = Scenario(name=sections["run"].name, **sections)
+    check_consistency(scenario)
     return scenario
 
 
@@ -425,42 +484,3 @@ def _check_intervals(key, value):
             raise ScenarioError(f"{key}: each entry must be [t0_s, t1_s] with 0 <= t0_s < t1_s, e.g. [[30.0, 1e9]]")
         out.append([float(item[0]), float(item[1])])
     return sorted(out)
-
-
-def _check_consistency(s: Scenario):
-    c = s.controller
-    linear = c.model in ("eq5.1", "eq5.3", "identified-linear") or (
-        c.model == "auto" and s.plant.kind == "transfer-function")
-    for key, value, neutral in (("model_friction_scale", c.model_friction_scale, 1.0),
-                                ("friction_adaptation", c.friction_adaptation, 0.0)):
-        if value != neutral and linear:
-            raise ScenarioError(f"controller.{key} = {value:g} needs a model with friction, but controller.model = "
-                                f"'{c.model}' is linear here: use controller.model = \"identified\" on the MuJoCo "
-                                f"plant, or leave it at {neutral:g}")
-    if s.sensor.averaging > max(1, s.sensor.interval_cycles):
-        raise ScenarioError(f"sensor.averaging = {s.sensor.averaging} frames do not fit in an interval of "
-                            f"{s.sensor.interval_cycles} cycles: average at most interval_cycles frames")
-    if s.run.warmup_s >= s.run.duration_s:
-        raise ScenarioError(f"run.warmup_s = {s.run.warmup_s} must be shorter than run.duration_s = {s.run.duration_s}")
-    if s.plant.kind == "transfer-function" and s.sensor.kind == "camera":
-        raise ScenarioError("sensor.kind = 'camera' needs plant.kind = 'mujoco' (the transfer-function plant has no table to film)")
-    # (fusion ignores the predictors' keys: a Smith scenario runs under fusion with one --set)
-    if c.kind == "pi" and (c.path_prediction != "zoh" or c.corrector_gain > 0):
-        raise ScenarioError("controller.path_prediction / corrector_gain need controller.kind = 'smith' or 'modified-smith'")
-    if c.kind == "fusion" and s.sensor.kind == "encoder":
-        raise ScenarioError("controller.kind = 'fusion' learns from vision: set sensor.kind = 'camera' or 'emulated'")
-    if c.compensation:
-        # a Smith scenario may carry a table for the set-ups that use one (twin compare's
-        # encoder-pi+compensation, fusion+compensation); PI on vision would contradict it
-        if c.kind == "pi" and s.sensor.kind != "encoder":
-            raise ScenarioError(f"controller.compensation applies to the encoder path (controller.kind = 'pi' with "
-                                f"sensor.kind = 'encoder') or to controller.kind = 'fusion', not to PI on "
-                                f"sensor.kind = '{s.sensor.kind}'")
-        if not Path(c.compensation).is_file():
-            raise ScenarioError(f"controller.compensation = {c.compensation!r}: file not found (write one with "
-                                f"`twin calibrate SCENARIO --out DIR`, then give DIR/compensation.json)")
-    t = s.trajectory
-    if t.kind != "circle" and (t.direction != "ccw" or t.lead_in_deg != 0.0):
-        raise ScenarioError(f"trajectory.direction / lead_in_deg are for trajectory.kind = 'circle' (here '{t.kind}')")
-    if s.controller.kind == "smith" and (s.controller.path_prediction != "zoh"):
-        raise ScenarioError("controller.kind = 'smith' holds the residual (zoh); use 'modified-smith' for path_prediction")

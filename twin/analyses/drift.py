@@ -148,11 +148,9 @@ def run_drift(s, kp2_values=None, baseline: bool = True, workers: int = 1) -> li
     if baseline and change_time(s) is not None:
         cases += [(s, k, False, f"{'no corrector' if k == 0 else f'Kp2 = {k:g}'}, plant unchanged")
                   for k in kp2_values]
-    if workers > 1 and len(cases) > 1:
-        from concurrent.futures import ProcessPoolExecutor  # noqa: PLC0415
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            return list(ex.map(_case, cases))
-    return [_case(c) for c in cases]
+    from .engine import Pool  # noqa: PLC0415
+    with Pool(workers) as pool:
+        return pool.map(_case, cases)
 
 
 def _case(c) -> DriftRun:
@@ -240,8 +238,9 @@ def run_command(args) -> int:
               f" without the corrector; {changed[-1].label} leaves {b['residual_rms_um']['after']:.0f} um of "
               f"{a['residual_rms_um']['after']:.0f} um after the change "
               f"({100 * (1 - b['residual_rms_um']['after'] / a['residual_rms_um']['after']):.0f} % less)")
-    out = Path(args.out) if args.out else Path("results") / f"drift-{s.name}"
-    out.mkdir(parents=True, exist_ok=True)
+    from ..sim.provenance import default_output_dir, write_provenance  # noqa: PLC0415
+    out = Path(args.out) if args.out else default_output_dir(s, "drift-")
+    write_provenance(out, s, args)
     plot_drift(runs, out / "drift.png", f"{s.name}: {s.machine.friction} -> {sched}; {s.controller_label}", tc)
     atomic_write_text(out / "drift.json", json.dumps([r.summary for r in runs], indent=2) + "\n")
     print(f"  wrote {out / 'drift.png'}, {out / 'drift.json'}")

@@ -83,5 +83,5 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
         measurements=sensor.log_array(), wall_time_s=wall, interrupted=interrupted,
         sensor_stats={"frames": sensor.frames, "lost_frames": sensor.lost_frames},
         controller_stats=dict(getattr(controller, "stats", {})),
-        model=p.model,
+        model=p.model, camera_frames=list(getattr(sensor, "frames_for_recording", ())),
     )
