@@ -63,7 +63,8 @@ class _Spy(FeedbackEstimator):
 
 
 def test_every_controller_gets_the_encoder_reading_of_each_cycle():
-    s = load_scenario("default", ["run.duration_s=0.4", "run.warmup_s=0", "sensor.kind='emulated'", "sensor.delay_ms=100",
+    s = load_scenario("default", ["run.duration_s=0.4", "run.warmup_s=0", "sensor.kind='emulated'",
+                                  "sensor.delay_ms=100",
                                   "sensor.interval_cycles=50"])
     parts = assemble(s)
     spy = parts.controller.estimator = _Spy()
@@ -73,7 +74,8 @@ def test_every_controller_gets_the_encoder_reading_of_each_cycle():
 
 def test_pi_on_the_handed_encoder_is_pi_on_the_encoder_sensor():
     """The reading handed to the controller is the encoder sensor's: the same loop to the bit."""
-    s = load_scenario("as-built", ["run.duration_s=2", "run.warmup_s=0", "sensor.kind='encoder'", "controller.kind='pi'",
+    s = load_scenario("as-built", ["run.duration_s=2", "run.warmup_s=0", "sensor.kind='encoder'",
+                                   "controller.kind='pi'",
                                    "controller.path_prediction='zoh'", "controller.corrector_gain=0"])
     held = simulate(s)
     parts = assemble(s)
@@ -142,7 +144,8 @@ def test_calibration_measures_the_injected_errors(table):
 
 
 def test_calibrated_encoder_beats_encoder_and_fusion_beats_it_under_the_thermal_ramp(runs):
-    enc, table, fusion = (runs[n][1]["rms_planar_error_um"] for n in ("encoder-pi", "encoder-pi+compensation", "fusion"))
+    enc, table, fusion = (runs[n][1]["rms_planar_error_um"]
+                          for n in ("encoder-pi", "encoder-pi+compensation", "fusion"))
     assert table < enc / 5
     assert fusion < table / 2          # the screw has grown since the calibration pass
 

@@ -17,7 +17,7 @@ __all__ = ["check_consistency"]
 
 def check_consistency(s) -> None:
     """Raise ScenarioError where keys that are each valid contradict one another (``s`` a
-    :class:`twin.scenario.Scenario`; the trajectory's part-program path is made absolute)."""
+    :class:`twin.scenario.Scenario`; the part-program and compensation-table paths are made absolute)."""
     if s.trajectory.kind == "file":
         s.trajectory.path = check_toolpath_file(s.trajectory.path)     # made absolute
     c = s.controller
@@ -51,6 +51,7 @@ def check_consistency(s) -> None:
         if not Path(c.compensation).is_file():
             raise ScenarioError(f"controller.compensation = {c.compensation!r}: file not found (write one with "
                                 f"`twin calibrate SCENARIO --out DIR`, then give DIR/compensation.json)")
+        c.compensation = str(Path(c.compensation).resolve())     # made absolute: scenario.toml replays anywhere
     t = s.trajectory
     if t.kind != "circle" and (t.direction != "ccw" or t.lead_in_deg != 0.0):
         raise ScenarioError(f"trajectory.direction / lead_in_deg are for trajectory.kind = 'circle' (here '{t.kind}')")

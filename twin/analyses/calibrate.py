@@ -107,7 +107,8 @@ def format_report(s: Scenario, table, positions_m: np.ndarray) -> str:
     truth = injected_delta_m(s, positions_m, t_mid)
     err = np.linalg.norm(fit - truth, axis=1) * 1e6
     c = table.calibration
-    lines = [f"calibration pass: {c['frames']} vision frames ({c['sensor']}, {c['delay_ms']:g} ms / {c['interval_cycles']} "
+    lines = [f"calibration pass: {c['frames']} vision frames ({c['sensor']}, {c['delay_ms']:g} ms / "
+             f"{c['interval_cycles']} "
              f"cycles) over {c['duration_s']:g} s; fit residual {c['rms_residual_um']:.2f} um RMS",
              f"{'':28s}{'table':>10s}{'injected':>10s}",
              f"{'squareness (urad)':28s}{table.squareness_rad * 1e6:10.1f}{mc.squareness_urad:10.1f}",
@@ -118,9 +119,9 @@ def format_report(s: Scenario, table, positions_m: np.ndarray) -> str:
         q_lo = np.zeros(2)
         q_hi = np.zeros(2)
         q_lo[axis], q_hi[axis] = lo, hi
+        injected = injected_delta_m(s, q_hi, t_mid)[0, axis] - injected_delta_m(s, q_lo, t_mid)[0, axis]
         lines.append(f"{f'pitch {name}: {lo * 1e3:+.1f} -> {hi * 1e3:+.1f} mm (um)':28s}"
-                     f"{(table.delta_m(q_hi)[axis] - table.delta_m(q_lo)[axis]) * 1e6:10.2f}"
-                     f"{(injected_delta_m(s, q_hi, t_mid)[0, axis] - injected_delta_m(s, q_lo, t_mid)[0, axis]) * 1e6:10.2f}")
+                     f"{(table.delta_m(q_hi)[axis] - table.delta_m(q_lo)[axis]) * 1e6:10.2f}{injected * 1e6:10.2f}")
     lines.append(f"table against the injected geometry at the pass's mid-time, where the pass went: "
                  f"{np.sqrt(np.mean(err ** 2)):.2f} um RMS, {err.max():.2f} um max")
     return "\n".join(lines)
@@ -142,7 +143,8 @@ def plot_calibration(r, fit: dict, path: Path) -> None:
 
 def add_arguments(q, scenario_args) -> None:
     scenario_args(q)
-    q.add_argument("--out", metavar="DIR", help="output folder (default results/calibrate-SCENARIO)")
+    q.add_argument("--out", metavar="DIR", help="output folder (default results/calibrate-SCENARIO, "
+                                                "results/calibrate-SCENARIO-DIGEST for a variant)")
     q.add_argument("--duration-s", type=float, default=None,
                    help="length of the pass (default one period of the reference)")
 
@@ -152,7 +154,8 @@ def run_command(args) -> int:
     s = load_scenario(args.scenario, args.set)
     if args.duration_s is not None and not 0.1 <= args.duration_s <= 3600:
         raise UsageError(f"--duration-s {args.duration_s:g}: allowed 0.1 to 3600 s")
-    out = Path(args.out) if args.out else Path("results") / f"calibrate-{s.name}"
+    from ..sim.provenance import default_output_dir, write_provenance  # noqa: PLC0415
+    out = Path(args.out) if args.out else default_output_dir(s, "calibrate-")
     check_writable(out, "--out")
     sc = calibration_scenario(s, args.duration_s)
     table, r, fit = calibrate(s, cycle_progress("calibration pass", sc.n_cycles), args.duration_s)
@@ -160,6 +163,8 @@ def run_command(args) -> int:
     path = out / "compensation.json"
     atomic_write_text(path, json.dumps(table.to_dict(), indent=2) + "\n")
     plot_calibration(r, fit, out / "calibration.png")
+    write_provenance(out, s, args)
     print(format_report(s, table, fit["positions_m"]))
-    print(f"wrote {path} and {out / 'calibration.png'}; apply it with --set controller.compensation='\"{path}\"'")
+    print(f"wrote {path}, {out / 'calibration.png'} and scenario.toml; apply the table with "
+          f"--set controller.compensation='\"{path}\"'")
     return 0

@@ -157,7 +157,8 @@ def per_period(r: RunResult) -> list[dict] | None:
     for i in range(int(index[-1]) + 1):
         e = planar[index == i]
         if e.size:
-            out.append({"period": i + 1, "t0_s": i * period, "t1_s": min((i + 1) * period, r.n * r.scenario.control_period_s),
+            out.append({"period": i + 1, "t0_s": i * period,
+                        "t1_s": min((i + 1) * period, r.n * r.scenario.control_period_s),
                         "rms_planar_error_um": _rms(e) * 1e6, "max_planar_error_um": float(e.max() * 1e6)})
     return out
 
