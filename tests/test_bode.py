@@ -115,9 +115,11 @@ def test_cli_writes_table_csv_and_png_and_warns_above_nyquist(tmp_path, capsys):
     assert "baseline" in cap.out and "direct-sensing" in cap.out and "bandwidth" in cap.out
     assert "4.5 Hz" in cap.out
     assert "warning" in cap.err and "Nyquist" in cap.err and "8.06 Hz" in cap.err
-    rows = list(csv.DictReader((out / "bode.csv").open()))
+    every = list(csv.DictReader((out / "bode.csv").open()))
+    rows = [r for r in every if r["linear_plant"] == "0"]
     assert len(rows) == 6 and {r["setup"] for r in rows} == {"baseline", "direct-sensing"}
     assert {r["sensor"] for r in rows} == {"encoder", "emulated"}
+    assert {r["setup"] for r in every if r["linear_plant"] == "1"} == {"baseline", "direct-sensing"}
     assert (out / "bode.png").stat().st_size > 10_000
 
 

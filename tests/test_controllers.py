@@ -158,7 +158,9 @@ def test_reference_anchor_future_point_is_the_current_model_tracking_error():
     """'reference': at t+P the residual is r(k) - ym(k), the residual if the plant were on
     the reference now (Eqs. 6.4-6.6 with PM advanced along the reference)."""
     ref = _sine_reference_m(400)
-    sp = SmithPredictor(EQ_5_3, "interp1", reference_m=ref, delay_cycles=50, interval_cycles=50)
+    # the samples are released at capture here: a latency of 0 (the node times go by the
+    # capture stamp plus the nominal latency, never by arrival)
+    sp = SmithPredictor(EQ_5_3, "interp1", reference_m=ref, delay_cycles=50, interval_cycles=50, latency_cycles=0)
     sp.reset(np.zeros(2))
     _drive(sp, 151, 50, ref * 1e3, np.random.default_rng(4))
     k = 200                                   # = latest release (150) + P: the future node
@@ -208,7 +210,12 @@ def test_smith_with_exact_model_removes_the_delay():
 
 
 def test_smith_beats_pi_on_delayed_vision():
-    assert rms("controller.kind='smith'", "sensor.delay_ms=100") < 0.5 * rms("controller.kind='pi'", "sensor.delay_ms=100")
+    # PI on 100 ms late vision swings to millimetres: with the following-error limit on it is
+    # stopped safely; with it off, the Smith predictor is far below it
+    pi = simulate(tf_case("controller.kind='pi'", "sensor.delay_ms=100"))
+    assert pi.status == "safe-stop" and pi.stop_reason == "following-error"
+    off = "controller.following_error_limit_um=0"
+    assert rms("controller.kind='smith'", "sensor.delay_ms=100") < 0.5 * rms("controller.kind='pi'", "sensor.delay_ms=100", off)
 
 
 def test_error_rises_with_delay_and_delay_hurts_more_than_interval():

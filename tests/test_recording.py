@@ -24,7 +24,9 @@ from twin.sim.recording import CAMERA_ENTITY, entity_slug, write_recording  # no
 from twin.scenario import load_scenario  # noqa: E402
 
 SHORT = ["run.duration_s=2", "run.warmup_s=0.5"]
-VISION = SHORT + ['sensor.kind="emulated"', "sensor.delay_ms=100", "sensor.interval_cycles=50"]
+# a Smith predictor: PI on this late vision swings to millimetres and is stopped safely
+VISION = SHORT + ['sensor.kind="emulated"', "sensor.delay_ms=100", "sensor.interval_cycles=50",
+                  'controller.kind="smith"']
 
 
 @pytest.fixture(scope="module")

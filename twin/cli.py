@@ -6,7 +6,11 @@ Every command but ``list`` and ``run`` lives in its own module under
 imported only when its command runs, so ``twin --help`` stays fast.
 
 Exit status: 0 success; 2 bad input (one line on stderr naming the key or file and what
-is allowed, no traceback, nothing written); 1 anything else.
+is allowed, no traceback, nothing written; a reference outside the travel or the LCD is
+bad input too); 1 anything else, and for ``twin run`` a run that ended in a safe stop
+(its files are written, ``metrics.json`` says why); 130 interrupted (Ctrl-C: the files
+hold what was done).  ``twin compare`` exits 0 when every set-up ran, whether or not one
+was stopped safely: the table says which.
 """
 
 from __future__ import annotations
@@ -65,7 +69,7 @@ def cmd_run(args) -> int:
     result = run(s, out=out, rerun=rerun, progress=cycle_progress(s.name, s.n_cycles))
     print(format_summary(result.metrics))
     print(f"  wrote {out / 'metrics.json'}" + (f" and {rerun}" if rerun else ""))
-    return 130 if result.interrupted else 0
+    return {"interrupted": 130, "safe-stop": 1}.get(result.status, 0)
 
 
 def _command(module: str):

@@ -41,12 +41,15 @@ __all__ = [
     "list_scenarios",
     "resolve_scenario_path",
     "parse_override",
+    "VISION_FAULT_KEYS",
 ]
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
 FRICTION_PRESETS = ("dry", "light", "medium", "heavy")
 PATH_PREDICTIONS = ("zoh", "foh", "soh", "toh", "interp1", "interp2", "interp3")
+#: the ``[sensor]`` keys that inject vision faults (their defaults mean none)
+VISION_FAULT_KEYS = ("drop_probability", "delay_jitter_ms", "outlier_probability", "outlier_um", "blackouts")
 
 
 def _f(default, lo=None, hi=None, doc=""):
@@ -96,7 +99,8 @@ class MachineConfig:
     friction_schedule: list = field(default_factory=list, metadata={
         "doc": "[[t_s, preset], ...]: lubrication changes during the run"})
     drive_offset_v: float = _f(0.0, -2.0, 2.0, "amplifier offset voltage (both axes)")
-    travel_mm: float = _f(100.0, 10.0, 120.0, "travel of each axis (lead/straightness span)")
+    travel_mm: float = _f(100.0, 10.0, 116.0, "travel of each axis (lead/straightness span); the soft "
+                          "limits are +-travel/2, at least 2 mm inside the end stops at +-60 mm")
 
 
 @dataclass
@@ -120,6 +124,14 @@ class SensorConfig:
     display_refresh_hz: float = _f(60.0, 1.0, 1000.0, "LCD refresh rate")
     target: str = _c("disc", ("disc", "ring", "cross"), "target shape drawn on the LCD")
     target_radius_px: float = _f(6.0, 1.0, 60.0, "target radius in LCD pixels")
+    # vision faults (camera and emulated alike; the encoder path has none)
+    drop_probability: float = _f(0.0, 0.0, 1.0, "probability that a measurement is lost on its way (never released)")
+    delay_jitter_ms: float = _f(0.0, 0.0, 5000.0, "each measurement's delay varies uniformly within +- this "
+                                "(then measurements may arrive out of order)")
+    outlier_probability: float = _f(0.0, 0.0, 1.0, "probability that a measurement is an outlier")
+    outlier_um: float = _f(200.0, 0.0, 100000.0, "an outlier's error: this far off, in a random direction")
+    blackouts: list = field(default_factory=list, metadata={
+        "doc": "[[t0_s, t1_s], ...]: target lost for every frame captured in [t0, t1)"})
 
 
 @dataclass
@@ -142,6 +154,15 @@ class ControllerConfig:
     model_friction_scale: float = _f(1.0, 0.0, 10.0,
                                      "scale on the identified model's Coulomb friction: a model that has drifted "
                                      "from the plant since identification (1 = as identified)")
+    innovation_gate_um: float = _f(50.0, 0.0, 100000.0,
+                                   "vision: a measurement whose innovation (the jump of vision minus the encoder "
+                                   "at its capture from the last accepted one) exceeds this is rejected as an "
+                                   "outlier (0 = gate off)")
+    following_error_limit_um: float = _f(1000.0, 0.0, 100000.0,
+                                         "|reference - feedback| beyond this stops the run safely (0 = off)")
+    disagreement_limit_um: float = _f(1000.0, 0.0, 100000.0,
+                                      "vision against encoder + kinematics at the same capture: three valid "
+                                      "measurements in a row further apart than this stop the run (0 = off)")
 
 
 @dataclass
@@ -216,7 +237,7 @@ def list_scenarios() -> list[tuple[str, str]]:
         try:
             data = tomllib.loads(path.read_text())
             summary = data.get("run", {}).get("summary", "")
-        except (OSError, tomllib.TOMLDecodeError) as exc:  # pragma: no cover - shown, not fatal
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:  # pragma: no cover - shown, not fatal
             summary = f"(unreadable: {exc})"
         out.append((path.stem, summary))
     return out
@@ -224,6 +245,8 @@ def list_scenarios() -> list[tuple[str, str]]:
 
 def resolve_scenario_path(name_or_path: str) -> Path:
     p = Path(name_or_path)
+    if p.is_dir():
+        raise ScenarioError(f"scenario {name_or_path} is a folder: give a .toml file in it or a name from `twin list`")
     if p.suffix == ".toml" or p.exists():
         if not p.is_file():
             raise ScenarioError(f"scenario file not found: {name_or_path} (give a .toml path or a name from `twin list`)")
@@ -235,14 +258,17 @@ def resolve_scenario_path(name_or_path: str) -> Path:
     raise ScenarioError(f"unknown scenario '{name_or_path}': use a .toml path or one of: {names}")
 
 
-def parse_override(text: str) -> tuple[str, str, Any]:
-    """``"sensor.delay_ms=100"`` -> ``("sensor", "delay_ms", 100)``; the value is TOML."""
+def parse_override(text: str, flag: str = "--set") -> tuple[str, str, Any]:
+    """``"sensor.delay_ms=100"`` -> ``("sensor", "delay_ms", 100)``; the value is TOML.
+
+    ``flag`` names the option the text came from in error messages (``--grid`` too).
+    """
     if "=" not in text:
-        raise ScenarioError(f"--set '{text}': expected KEY=VALUE, e.g. --set sensor.delay_ms=100")
+        raise ScenarioError(f"{flag} '{text}': expected KEY=VALUE, e.g. {flag} sensor.delay_ms=100")
     key, _, value = text.partition("=")
     key = key.strip()
     if key.count(".") != 1:
-        raise ScenarioError(f"--set '{text}': the key must be section.name, e.g. sensor.delay_ms")
+        raise ScenarioError(f"{flag} '{text}': the key must be section.name, e.g. sensor.delay_ms")
     section, name = key.split(".")
     try:
         parsed = tomllib.loads(f"v = {value.strip()}")["v"]
@@ -251,7 +277,7 @@ def parse_override(text: str) -> tuple[str, str, Any]:
         if value.strip().replace("-", "").replace("_", "").replace(".", "").isalnum():
             parsed = value.strip()
         else:
-            raise ScenarioError(f"--set '{text}': the value is not TOML (strings need quotes: \"smith\")") from None
+            raise ScenarioError(f"{flag} '{text}': the value is not TOML (strings need quotes: \"smith\")") from None
     return section, name, parsed
 
 
@@ -262,9 +288,12 @@ def load_scenario(name_or_path: str = "default", overrides: list[str] | tuple = 
     else:
         path = resolve_scenario_path(name_or_path)
         try:
-            raw = tomllib.loads(path.read_text())
+            raw = tomllib.loads(path.read_text(encoding="utf-8"))
         except OSError as exc:
             raise ScenarioError(f"cannot read scenario file {path}: {exc.strerror}") from None
+        except UnicodeDecodeError as exc:
+            raise ScenarioError(f"{path}: not UTF-8 text (byte {exc.start}); TOML files are UTF-8: "
+                                "save it as UTF-8") from None
         except tomllib.TOMLDecodeError as exc:
             raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
         name, source = path.stem, path.name
@@ -333,6 +362,8 @@ def _check(key: str, f: dataclasses.Field, value):
             raise ScenarioError(f"{key} = {value!r}: expected a list")
         if key == "machine.friction_schedule":
             return _check_schedule(key, value)
+        if key == "sensor.blackouts":
+            return _check_intervals(key, value)
         n = meta.get("length")
         if n is not None and len(value) != n:
             raise ScenarioError(f"{key} = {value!r}: expected a list of {n} numbers")
@@ -356,13 +387,29 @@ def _check_range(key, value, rng):
         raise ScenarioError(f"{key} = {value!r} is out of range: allowed {lo} to {hi}")
 
 
+def _is_time(v) -> bool:
+    return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v) and v >= 0
+
+
 def _check_schedule(key, value):
     out = []
     for item in value:
-        if (not isinstance(item, list) or len(item) != 2 or isinstance(item[0], bool)
-                or not isinstance(item[0], (int, float)) or item[1] not in FRICTION_PRESETS):
-            raise ScenarioError(f"{key}: each entry must be [t_s, preset] with preset one of {', '.join(FRICTION_PRESETS)}")
+        if (not isinstance(item, list) or len(item) != 2 or not _is_time(item[0])
+                or item[1] not in FRICTION_PRESETS):
+            raise ScenarioError(f"{key} = {value!r}: each entry must be [t_s, preset] with t_s a finite time "
+                                f">= 0 and preset one of {', '.join(FRICTION_PRESETS)}")
         out.append([float(item[0]), item[1]])
+    return sorted(out)
+
+
+def _check_intervals(key, value):
+    out = []
+    for item in value:
+        if not (isinstance(item, list) and len(item) == 2 and _is_time(item[0]) and _is_time(item[1])
+                and item[0] < item[1]):
+            raise ScenarioError(f"{key} = {value!r}: each entry must be [t0_s, t1_s] with 0 <= t0_s < t1_s, "
+                                "finite, e.g. [[5.0, 6.0]]")
+        out.append([float(item[0]), float(item[1])])
     return sorted(out)
 
 
@@ -385,5 +432,9 @@ def _check_consistency(s: Scenario):
         raise ScenarioError("sensor.kind = 'camera' needs plant.kind = 'mujoco' (the transfer-function plant has no table to film)")
     if s.controller.kind == "pi" and (s.controller.path_prediction != "zoh" or s.controller.corrector_gain > 0):
         raise ScenarioError("controller.path_prediction / corrector_gain need controller.kind = 'smith' or 'modified-smith'")
+    faults = [k for k in VISION_FAULT_KEYS if k != "outlier_um" and getattr(s.sensor, k)]
+    if s.sensor.kind == "encoder" and faults:
+        raise ScenarioError(f"sensor.{faults[0]} is a vision fault, but sensor.kind = 'encoder' has no vision: "
+                            "use sensor.kind = \"camera\" or \"emulated\"")
     if s.controller.kind == "smith" and (s.controller.path_prediction != "zoh"):
         raise ScenarioError("controller.kind = 'smith' holds the residual (zoh); use 'modified-smith' for path_prediction")

@@ -65,7 +65,7 @@ METRIC_COLUMNS = [
     "encoder_believed_rms_error_um", "rms_true_minus_encoder_um", "max_abs_voltage_v",
     "vision_frames", "vision_lost_frames", "vision_measurements", "vision_rms_measurement_error_um",
     "vision_max_measurement_error_um", "vision_delay_ms", "vision_interval_cycles",
-    "worst_coupling_violation_um", "duration_s", "aliasing",
+    "worst_coupling_violation_um", "duration_s", "aliasing", "status", "stop_reason",
 ]
 
 
@@ -106,7 +106,7 @@ def parse_grid(specs) -> list[tuple[str, list]]:
         parts = split_values(values)
         if not values.strip() or any(not p for p in parts):
             raise ScenarioError(f"--grid '{spec}': empty value (give V1,V2,... with no empty entries)")
-        vals = [parse_override(f"{key}={p}")[2] for p in parts]
+        vals = [parse_override(f"{key}={p}", flag="--grid")[2] for p in parts]
         section = key.split(".")[0]
         if section not in SECTIONS:
             raise ScenarioError(f"--grid {key}: unknown section [{section}]; allowed: {', '.join(SECTIONS)}")
@@ -200,8 +200,9 @@ def metrics_row(s) -> dict:
     m = compute_metrics(r)
     v = m.get("vision") or {}
     row = {k: m.get(k) for k in METRIC_COLUMNS if k in m}
-    row["rms_axis_error_x_um"] = m["rms_axis_error_um"]["x"]
-    row["rms_axis_error_y_um"] = m["rms_axis_error_um"]["y"]
+    axis = m["rms_axis_error_um"] or {}          # null for a run stopped safely
+    row["rms_axis_error_x_um"] = axis.get("x")
+    row["rms_axis_error_y_um"] = axis.get("y")
     for k in ("frames", "lost_frames", "measurements", "rms_measurement_error_um", "max_measurement_error_um",
               "delay_ms", "interval_cycles"):
         row[f"vision_{k}"] = v.get(k, "")

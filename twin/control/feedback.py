@@ -4,7 +4,9 @@ The estimator says where the controller believes the tool is at cycle k from wha
 sensor has released so far:
 
 - :class:`HeldMeasurement`: the latest valid measurement, held (PI on the encoder, or PI
-  on vision with no predictor);
+  on vision with no predictor); the latest by capture stamp, not by arrival, and, on
+  vision, behind the same outlier gate as the Smith family
+  (:class:`~twin.control.gate.InnovationGate`);
 - ``twin.control.smith.SmithPredictor``: model output + held or predicted residual.
 
 Data flows one way: measurements -> estimator -> PI -> voltage -> (estimator's model).
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .gate import InnovationGate, gated_quantity
 from .pi import PILaw
 
 __all__ = ["FeedbackEstimator", "HeldMeasurement", "FeedbackController"]
@@ -31,18 +34,54 @@ class FeedbackEstimator:
     def after_control(self, k: int, voltage_v: np.ndarray) -> None:
         """Told the voltage applied at cycle k (a model-based estimator runs its model)."""
 
+    def stats(self) -> dict:
+        """Counts of samples the estimator refused (``rejected`` by its gate, ``stale``)."""
+        return {}
+
 
 class HeldMeasurement(FeedbackEstimator):
-    """Zero-order hold of the latest valid measurement."""
+    """Zero-order hold of the latest valid measurement (by capture stamp).
+
+    Parameters
+    ----------
+    innovation_gate_m : float
+        The outlier gate (0: off); it watches vision minus the encoder latched at the
+        capture (:func:`~twin.control.gate.gated_quantity`).
+    reference_m : ndarray (n, 2), optional
+        For measurements without a latched encoder: the gate watches the tracking error
+        r(c) - y(c) instead.
+    """
+
+    def __init__(self, innovation_gate_m: float = 0.0, reference_m: np.ndarray | None = None):
+        self.reference = reference_m
+        self.gate = InnovationGate(innovation_gate_m)
 
     def reset(self, position_m):
         self.held = np.array(position_m, dtype=float)
+        self._capture = None
+        self.stale = 0
+        self.gate.reset(None)
 
     def estimate(self, k, released):
         for m in released:
-            if m.valid:
-                self.held = m.position_m
+            if not m.valid:
+                continue
+            if self._capture is not None and m.capture_cycle <= self._capture:
+                self.stale += 1                     # arrived after a newer one
+                continue
+            if self.gate.on and (m.encoder_m is not None or self.reference is not None):
+                fallback = None
+                if m.encoder_m is None:
+                    c = min(max(int(m.capture_cycle), 0), len(self.reference) - 1)
+                    fallback = (self.reference[c] - m.position_m) * 1e3
+                if not self.gate.accept(gated_quantity(m, fallback)):
+                    continue
+            self._capture = m.capture_cycle
+            self.held = m.position_m
         return self.held
+
+    def stats(self) -> dict:
+        return {"rejected": self.gate.rejected, "reacquired": self.gate.reacquired, "stale": self.stale}
 
 
 class FeedbackController:
@@ -85,3 +124,11 @@ class FeedbackController:
         u = self.pi.update(self.reference[k] - y_hat, ff)
         self.estimator.after_control(k, u)
         return u, y_hat
+
+    @property
+    def limited(self) -> bool:
+        """Whether the last voltage sat at its limit or the integrator was held (anti-windup)."""
+        return self.pi.limited
+
+    def stats(self) -> dict:
+        return self.estimator.stats()

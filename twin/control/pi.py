@@ -43,6 +43,7 @@ class PILaw:
 
     def reset(self) -> None:
         self._integral = [0.0] * self.n_axes
+        self.limited = False      # the last update clipped an output or held an integrator
 
     @property
     def integral(self) -> np.ndarray:
@@ -62,13 +63,19 @@ class PILaw:
                else np.asarray(feedforward_v, dtype=float).tolist())
         kc, ki_dt, limit, integral = self.kc, self.ki_dt, self.limit, self._integral
         out = []
+        limited = False
         for i, (e, ff) in enumerate(zip(errors, ffs)):
             trial = integral[i] + ki_dt * e
             u = kc * e + trial + ff
             # integrate only inside the limit, or where the error pulls the output back
             if abs(u) > limit and u * e > 0.0:
                 u -= trial - integral[i]
+                limited = True                  # anti-windup holds the integrator
             else:
                 integral[i] = trial
-            out.append(limit if u > limit else (-limit if u < -limit else u))
+            if u > limit or u < -limit:
+                limited = True
+                u = limit if u > limit else -limit
+            out.append(u)
+        self.limited = limited
         return np.array(out)

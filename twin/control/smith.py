@@ -69,6 +69,18 @@ with s the direction of motion and Kv the model's velocity gain; intervals holdi
 reversal are skipped (the friction changed sign inside them).  It converges on the
 friction the plant really has, which a proportional corrector cannot reach.
 
+**Faulty vision** (:mod:`twin.sensing.faults`).  Every sample is used by its capture
+stamp c, never by when it arrived: it is paired with ym(c), an extrapolation node sits at
+c plus the nominal latency (the release time of an on-time sample), and a sample captured
+before one already used is discarded (counted ``stale``): with jitter, measurements
+arrive out of order.  An :class:`~twin.control.gate.InnovationGate` rejects outliers
+(``controller.innovation_gate_um``): vision minus the encoder reading latched at the
+capture changes only with the machine's geometry, slowly, so a jump of it larger than
+the gate from the last accepted one is not the table's (without a latched encoder, the
+residual's jump).  A blackout or a run of drops
+leaves the residual held (or the prediction clamped one interval past its data), so the
+model carries the loop until vision returns.
+
 On the 2-D table each axis has its own model copy; the vision error vector in the
 display frame is decomposed into axis errors through the nominal (orthogonal, unit-lead)
 kinematics, i.e. its x and y components, as the dissertation does.
@@ -96,6 +108,7 @@ import numpy as np
 
 from ..lti import DiscreteTF
 from .feedback import FeedbackEstimator
+from .gate import InnovationGate, gated_quantity
 from .path_prediction import (INTERPOLATION_ORDER, lagrange_weights,
                               samples_needed)
 
@@ -125,13 +138,19 @@ class SmithPredictor(FeedbackEstimator):
     friction_adaptation : float
         Gain of the online friction identification (0 to 1; 0 for none).  Needs a model
         with friction and the reference.
+    innovation_gate_m : float
+        The outlier gate on the residual's jump (0: off).
+    latency_cycles : int, optional
+        Capture stamp to nominal release (delay + half the averaging); by default
+        ``delay_cycles``.
     """
 
     ANCHORS = ("reference", "tracking-error")
 
     def __init__(self, model: DiscreteTF, path_prediction: str = "zoh", corrector_gain_v_per_mm: float = 0.0,
                  reference_m: np.ndarray | None = None, delay_cycles: int = 0, interval_cycles: int = 1,
-                 n_axes: int = 2, interpolation_anchor: str = "reference", friction_adaptation: float = 0.0):
+                 n_axes: int = 2, interpolation_anchor: str = "reference", friction_adaptation: float = 0.0,
+                 innovation_gate_m: float = 0.0, latency_cycles: int | None = None):
         samples_needed(path_prediction)           # validates the name
         if interpolation_anchor not in self.ANCHORS:
             raise ValueError(f"unknown interpolation anchor {interpolation_anchor!r}: "
@@ -150,6 +169,8 @@ class SmithPredictor(FeedbackEstimator):
         self.delay = int(delay_cycles)
         self.interval = max(1, int(interval_cycles))
         self.horizon = max(self.delay, self.interval)     # P in Y(t+P)
+        self.latency = self.delay if latency_cycles is None else int(latency_cycles)
+        self.gate = InnovationGate(innovation_gate_m)
         self.n_axes = n_axes
         self.model = model
         self.models = [model.copy() for _ in range(n_axes)]
@@ -161,7 +182,9 @@ class SmithPredictor(FeedbackEstimator):
         c = s.controller
         pp = "zoh" if c.kind == "smith" else c.path_prediction
         return cls(model, pp, c.corrector_gain, reference, s.delay_cycles, s.interval,
-                   interpolation_anchor=c.interpolation_anchor, friction_adaptation=c.friction_adaptation)
+                   interpolation_anchor=c.interpolation_anchor, friction_adaptation=c.friction_adaptation,
+                   innovation_gate_m=c.innovation_gate_um * 1e-6,
+                   latency_cycles=s.delay_cycles + (s.sensor.averaging - 1) // 2)
 
     # -- FeedbackEstimator -------------------------------------------------------------
 
@@ -179,6 +202,9 @@ class SmithPredictor(FeedbackEstimator):
         self._plant = deque(maxlen=keep)      # PA's stream: measured positions, mm
         self._model = deque(maxlen=keep)      # PM's stream: model outputs at capture, mm
         self._latest_release = None
+        self._latest_capture = None
+        self.stale = 0                                     # samples older than one already used
+        self.gate.reset(None)
         self.residual_mm = np.zeros(self.n_axes)          # em^(k)
         self.predicted_plant_mm = np.full(self.n_axes, np.nan)   # PA(k)
         self.predicted_model_mm = np.full(self.n_axes, np.nan)   # PM(k)
@@ -228,13 +254,18 @@ class SmithPredictor(FeedbackEstimator):
         y_c = np.asarray(meas.position_m, dtype=float) * 1e3
         if not (np.all(np.isfinite(ym_c)) and np.all(np.isfinite(y_c))):
             return
-        t = c if self.interpolating else int(meas.release_cycle)
-        if self._t and t <= self._t[-1]:
-            return                           # out of order or duplicate: keep the newest only
+        if self._latest_capture is not None and c <= self._latest_capture:
+            self.stale += 1                  # out of order or duplicate: a newer one is in use
+            return
+        if not self.gate.accept(gated_quantity(meas, y_c[: self.n_axes] - ym_c)):
+            return                           # an outlier: vision cannot jump like that
+        # by the capture stamp: an on-time sample is released at c + latency
+        t = c if self.interpolating else c + self.latency
+        self._latest_capture = c
         self._t.append(t)
         self._plant.append(y_c[: self.n_axes])
         self._model.append(ym_c)
-        self._latest_release = int(meas.release_cycle)
+        self._latest_release = c + self.latency
         if self.adaptation > 0:
             self._adapt_friction(c, y_c[: self.n_axes] - ym_c)
 
@@ -295,6 +326,10 @@ class SmithPredictor(FeedbackEstimator):
         self.predicted_plant_mm = w @ plant       # PA(z)
         self.predicted_model_mm = w @ model       # PM(z)
         return self.predicted_plant_mm - self.predicted_model_mm
+
+    def stats(self) -> dict:
+        """Samples rejected by the gate, re-acquired after a real jump, discarded as stale."""
+        return {"rejected": self.gate.rejected, "reacquired": self.gate.reacquired, "stale": self.stale}
 
     @property
     def label(self) -> str:

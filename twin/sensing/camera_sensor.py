@@ -91,14 +91,17 @@ class CameraSensor(Sensor):
         At most this many kept frames (the oldest are dropped).
     record_scale : int
         Downsampling of the kept frames.
+    faults : twin.sensing.faults.SensorFaults, optional
+        Vision faults, applied by :meth:`Sensor.poll` as for every sensor.
     """
 
     kind = "camera"
 
     def __init__(self, schedule: MeasurementSchedule, display: LCDDisplay, camera: TableCamera,
                  detector: TargetDetector, calibration: Calibration, control_period_s: float,
-                 trajectory=None, record_every: int = 5, record_max: int = 400, record_scale: int = 4):
-        super().__init__(schedule)
+                 trajectory=None, record_every: int = 5, record_max: int = 400, record_scale: int = 4,
+                 faults=None):
+        super().__init__(schedule, faults)
         self.display = display
         self.camera = camera
         self.detector = detector
@@ -118,10 +121,10 @@ class CameraSensor(Sensor):
 
     @classmethod
     def from_scenario(cls, s, schedule: MeasurementSchedule, trajectory, plant,
-                      rng: np.random.Generator) -> "CameraSensor":
+                      rng: np.random.Generator, faults=None) -> "CameraSensor":
         """Build on a :class:`~twin.machine.table.XYTable` from the scenario's ``[sensor]`` keys."""
         display, camera, detector, cal = build_camera_parts(plant.model, s.sensor, rng)
-        return cls(schedule, display, camera, detector, cal, s.control_period_s, trajectory)
+        return cls(schedule, display, camera, detector, cal, s.control_period_s, trajectory, faults=faults)
 
     def reset(self) -> None:
         super().reset()

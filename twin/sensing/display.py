@@ -165,6 +165,19 @@ class LCDDisplay:
         return (xy - self._b) @ self._a_inv.T
 
     @property
+    def target_reach_px(self) -> float:
+        """How far from its centre the drawn target reaches, in LCD pixels (edge filter included)."""
+        return self.radius_px + 5.0 * EDGE_SIGMA_PX + 1.0
+
+    def fits(self, positions_m) -> np.ndarray:
+        """Whether the whole target, drawn at each position (m, display frame), is on the panel."""
+        c = self.display_to_pixel(np.reshape(np.asarray(positions_m, dtype=float), (-1, 2)))
+        r = self.target_reach_px
+        # pixel centres sit at integers: the panel spans -0.5 .. width - 0.5
+        return ((c[:, 0] - r >= -0.5) & (c[:, 0] + r <= self.width - 0.5)
+                & (c[:, 1] - r >= -0.5) & (c[:, 1] + r <= self.height - 0.5))
+
+    @property
     def pixel_axes_m(self) -> np.ndarray:
         """2x2: display-frame displacement (m) of one pixel step along column, row."""
         return self._a.copy()
@@ -188,7 +201,7 @@ class LCDDisplay:
         if self.shown_m is not None and np.array_equal(position_m, self.shown_m):
             return False
         c = self.display_to_pixel(position_m)
-        reach = self.radius_px + 5.0 * EDGE_SIGMA_PX + 1.0
+        reach = self.target_reach_px
         c0, c1 = int(math.floor(c[0] - reach)), int(math.ceil(c[0] + reach)) + 1
         r0, r1 = int(math.floor(c[1] - reach)), int(math.ceil(c[1] + reach)) + 1
         if c1 <= 0 or r1 <= 0 or c0 >= self.width or r0 >= self.height:

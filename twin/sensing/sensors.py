@@ -11,6 +11,10 @@ differs only in how one frame is read:
 
 A plant passed to :meth:`Sensor.poll` needs ``true_position_m()`` and
 ``encoder_position_m()``.
+
+Vision faults (:mod:`twin.sensing.faults`: drops, delay jitter, outliers, blackouts) are
+applied here, in :meth:`Sensor.poll`, for every vision sensor alike; :meth:`Sensor.stats`
+counts what happened.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .faults import SensorFaults
 from .timing import Measurement, MeasurementSchedule
 
 __all__ = ["Sensor", "EncoderSensor", "EmulatedSensor", "CAMERA_ACCURACY_FILE", "camera_accuracy_um"]
@@ -43,18 +48,28 @@ def camera_accuracy_um() -> float:
 class Sensor:
     """Base: reads frames on the schedule, averages, delays, and logs what it measured.
 
-    ``log`` holds one row per measurement: capture cycle, release cycle, measured x, y,
-    true x, y at capture (mean over the averaged frames), valid.
+    Each measurement carries the encoder reading latched at its capture
+    (:attr:`~twin.sensing.timing.Measurement.encoder_m`).
+
+    ``log`` holds one row per measurement sent to the controller (a dropped one is only
+    counted): capture cycle, release cycle, measured x, y, true x, y at capture (mean over
+    the averaged frames), valid.
+
+    ``faults`` (a :class:`~twin.sensing.faults.SensorFaults`, optional) is what goes wrong
+    on the way; without it the sensor is fault-free and draws nothing.
     """
 
     kind = "abstract"
 
-    def __init__(self, schedule: MeasurementSchedule):
+    def __init__(self, schedule: MeasurementSchedule, faults: SensorFaults | None = None):
         self.schedule = schedule
+        self.faults = faults if faults is not None and faults.active else None
         self.log: list[tuple] = []
         self._frames: list[tuple[np.ndarray, bool, np.ndarray]] = []
         self.frames = 0
         self.lost_frames = 0
+        self.lost = 0          # measurements with no valid frame (target lost, blackout)
+        self.outliers = 0      # measurements made outliers on purpose
 
     def reset(self) -> None:
         self.schedule.reset()
@@ -62,6 +77,8 @@ class Sensor:
         self._frames.clear()
         self.frames = 0
         self.lost_frames = 0
+        self.lost = 0
+        self.outliers = 0
 
     def read_frame(self, k: int, plant, reference_m: np.ndarray) -> tuple[np.ndarray, bool]:
         """One frame's planar position (m, display frame) and whether it is valid."""
@@ -72,23 +89,50 @@ class Sensor:
         s = self.schedule
         if s.is_capture(k):
             pos, ok = self.read_frame(k, plant, reference_m)
+            if self.faults is not None and self.faults.in_blackout(k):
+                pos, ok = np.full(2, np.nan), False       # the frame was taken; the target was not seen
             self.frames += 1
             self.lost_frames += not ok
-            self._frames.append((pos, ok, plant.true_position_m()))
+            self._frames.append((pos, ok, plant.true_position_m(), plant.encoder_position_m()))
             if s.closes_measurement(k):
                 if len(self._frames) == 1:  # the common case, without numpy reductions
-                    pos, ok, truth = self._frames[0]
+                    pos, ok, truth, enc = self._frames[0]
                     good = [pos] if ok else []
                 else:
-                    good = [p for p, v, _ in self._frames if v]
-                    truth = np.mean([t for _, _, t in self._frames], axis=0)
+                    good = [f[0] for f in self._frames if f[1]]
+                    truth = np.mean([f[2] for f in self._frames], axis=0)
+                    enc = np.mean([f[3] for f in self._frames], axis=0)
                     pos = np.mean(good, axis=0) if good else None
                 if not good:
                     pos = np.full(2, np.nan)
-                s.submit(k, pos, bool(good))
-                self.log.append((s.stamp_cycle(k), k + s.delay_cycles, *pos, *truth, bool(good)))
+                    self.lost += 1
+                if self.faults is not None and self.faults.per_measurement:
+                    self._submit_with_faults(k, pos, bool(good), truth, enc)
+                else:
+                    s.submit(k, pos, bool(good), encoder_m=enc)
+                    self.log.append((s.stamp_cycle(k), k + s.delay_cycles, *pos, *truth, bool(good)))
                 self._frames.clear()
         return s.release(k)
+
+    def _submit_with_faults(self, k: int, pos: np.ndarray, valid: bool, truth: np.ndarray, enc: np.ndarray) -> None:
+        fate = self.faults.fate()
+        if fate.offset_m is not None and valid:
+            pos = pos + fate.offset_m
+            self.outliers += not fate.dropped     # counted when it reaches the controller
+        m = self.schedule.submit(k, pos, valid, fate.extra_delay_cycles, fate.dropped, encoder_m=enc)
+        if not fate.dropped:
+            self.log.append((m.capture_cycle, m.release_cycle, *pos, *truth, valid))
+
+    def stats(self) -> dict:
+        """What happened to the frames and measurements so far (``metrics.json``'s ``vision``).
+
+        ``measurements`` counts those delivered to the controller; one still in flight when
+        the run ended (``in_flight``) or dropped on the way was never delivered.
+        """
+        s = self.schedule
+        return {"frames": self.frames, "lost_frames": self.lost_frames, "measurements": s.released,
+                "dropped": s.dropped, "late": s.late, "out_of_order": s.out_of_order, "lost": self.lost,
+                "outliers": self.outliers, "in_flight": len(s.in_flight())}
 
     def log_array(self) -> np.ndarray:
         return np.array(self.log, dtype=float).reshape(-1, 7)
@@ -110,6 +154,9 @@ class EncoderSensor(Sensor):
         self.frames += 1
         return [Measurement(k, k, plant.encoder_position_m())]
 
+    def stats(self) -> dict:
+        return {"frames": self.frames, "lost_frames": 0, "measurements": self.frames}
+
 
 class EmulatedSensor(Sensor):
     """Truth + Gaussian noise with the camera's timing; no rendering (for fast sweeps).
@@ -120,13 +167,14 @@ class EmulatedSensor(Sensor):
     noise_m : float
         Per-axis 1-sigma noise; by default the camera path's measured accuracy.
     rng : numpy.random.Generator
+    faults : SensorFaults, optional
     """
 
     kind = "emulated"
 
     def __init__(self, schedule: MeasurementSchedule, noise_m: float | None = None,
-                 rng: np.random.Generator | None = None):
-        super().__init__(schedule)
+                 rng: np.random.Generator | None = None, faults: SensorFaults | None = None):
+        super().__init__(schedule, faults)
         self.noise_m = camera_accuracy_um() * 1e-6 if noise_m is None else float(noise_m)
         self.rng = rng or np.random.default_rng(0)
 

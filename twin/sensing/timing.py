@@ -5,6 +5,12 @@ A frame is captured every ``interval`` control cycles and its measurement is rel
 consecutive captures (one per cycle) and releases their mean ``delay`` cycles after the
 last of them, stamped with the middle capture time.
 
+Measurements are released in the order of their release times, which need not be the
+order of their captures once delays vary (:mod:`twin.sensing.faults`): the schedule counts
+what arrives **late** (after its nominal delay) and **out of order** (captured before one
+already released), and what was **dropped** on the way; an estimator must use each by its
+capture stamp, never by when it arrived.
+
 Examples
 --------
 >>> s = MeasurementSchedule(interval_cycles=50, delay_cycles=50)
@@ -37,12 +43,18 @@ class Measurement(NamedTuple):
         Measured planar tool position in the display frame at capture (nan if lost).
     valid : bool
         False when the target was lost: no number is better than a wrong one.
+    encoder_m : ndarray, shape (2,), optional
+        The encoders + nominal kinematics latched at the capture (mean over the averaged
+        frames), as a camera trigger latches the encoder counts; None where not latched.
+        Vision and encoder differ only by the machine's slowly varying errors, which is
+        what an outlier gate or a disagreement check compares.
     """
 
     capture_cycle: int
     release_cycle: int
     position_m: np.ndarray
     valid: bool = True
+    encoder_m: np.ndarray | None = None
 
 
 @dataclass
@@ -54,6 +66,11 @@ class MeasurementSchedule:
     averaging: int = 1
     _pending: list = field(default_factory=list, repr=False)
     _seq: int = field(default=0, repr=False)
+    released: int = field(default=0, repr=False)
+    late: int = field(default=0, repr=False)
+    out_of_order: int = field(default=0, repr=False)
+    dropped: int = field(default=0, repr=False)
+    _newest_capture: int = field(default=-(2 ** 62), repr=False)
 
     def __post_init__(self):
         self.interval_cycles = max(1, int(self.interval_cycles))
@@ -72,17 +89,33 @@ class MeasurementSchedule:
         """The capture time a measurement ending at k_last is stamped with (mid-frame)."""
         return k_last - (self.averaging - 1) // 2
 
-    def submit(self, k_last: int, position_m, valid: bool = True) -> None:
-        m = Measurement(self.stamp_cycle(k_last), k_last + self.delay_cycles,
-                        np.asarray(position_m, dtype=float), bool(valid))
-        heapq.heappush(self._pending, (m.release_cycle, self._seq, m))
+    def submit(self, k_last: int, position_m, valid: bool = True, extra_delay_cycles: int = 0,
+               dropped: bool = False, encoder_m=None) -> Measurement:
+        """Queue the measurement closed at ``k_last``; ``extra_delay_cycles`` (jitter) moves
+        its release (never before its capture), ``dropped`` loses it on the way."""
+        nominal = k_last + self.delay_cycles
+        release = max(k_last, nominal + int(extra_delay_cycles))
+        m = Measurement(self.stamp_cycle(k_last), release, np.asarray(position_m, dtype=float), bool(valid),
+                        None if encoder_m is None else np.asarray(encoder_m, dtype=float))
+        if dropped:
+            self.dropped += 1
+            return m
+        heapq.heappush(self._pending, (release, self._seq, m, release > nominal))
         self._seq += 1
+        return m
 
     def release(self, k: int) -> list[Measurement]:
-        """Measurements whose release time has come, oldest first."""
+        """Measurements whose release time has come, in the order they arrive."""
         out = []
         while self._pending and self._pending[0][0] <= k:
-            out.append(heapq.heappop(self._pending)[2])
+            _, _, m, late = heapq.heappop(self._pending)
+            self.released += 1
+            self.late += late
+            if m.capture_cycle < self._newest_capture:
+                self.out_of_order += 1
+            else:
+                self._newest_capture = m.capture_cycle
+            out.append(m)
         return out
 
     def in_flight(self) -> list[Measurement]:
@@ -93,8 +126,10 @@ class MeasurementSchedule:
         """Put ``measurement`` in the place of ``in_flight()[j]`` (same release slot)."""
         entry = sorted(self._pending, key=lambda e: (e[0], e[1]))[j]
         idx = self._pending.index(entry)
-        self._pending[idx] = (entry[0], entry[1], measurement)   # same keys: the heap holds
+        self._pending[idx] = (entry[0], entry[1], measurement, entry[3])   # same keys: the heap holds
 
     def reset(self) -> None:
         self._pending.clear()
         self._seq = 0
+        self.released = self.late = self.out_of_order = self.dropped = 0
+        self._newest_capture = -(2 ** 62)

@@ -14,9 +14,11 @@ from ..control import FeedbackController, HeldMeasurement, PILaw
 from ..errors import UsageError
 from ..lti import EQ_5_1
 from ..scenario import Scenario
+from ..sensing.faults import SensorFaults
 from ..sensing.sensors import EmulatedSensor, EncoderSensor, Sensor
 from ..sensing.timing import MeasurementSchedule
 from ..trajectories import Trajectory, make_trajectory
+from .safety import check_envelope
 
 __all__ = ["Parts", "assemble", "lookahead_cycles"]
 
@@ -53,11 +55,13 @@ def build_sensor(s: Scenario, trajectory: Trajectory, plant) -> Sensor:
     if s.sensor.kind == "encoder":
         return EncoderSensor()
     schedule = MeasurementSchedule(s.interval, s.delay_cycles, s.sensor.averaging)
+    # the faults draw from their own stream: the frames' noise is the same with or without them
+    faults = SensorFaults.from_config(s.sensor, s.control_period_s, _rng(s, 3))
     if s.sensor.kind == "emulated":
         noise = None if s.sensor.noise_um < 0 else s.sensor.noise_um * 1e-6
-        return EmulatedSensor(schedule, noise, _rng(s, 1))
+        return EmulatedSensor(schedule, noise, _rng(s, 1), faults)
     from ..sensing.camera_sensor import CameraSensor  # noqa: PLC0415 - pulls in rendering
-    return CameraSensor.from_scenario(s, schedule, trajectory, plant, _rng(s, 2))
+    return CameraSensor.from_scenario(s, schedule, trajectory, plant, _rng(s, 2), faults)
 
 
 def build_model(s: Scenario):
@@ -81,7 +85,8 @@ def build_model(s: Scenario):
 
 def build_estimator(s: Scenario, reference: np.ndarray):
     if s.controller.kind == "pi":
-        return HeldMeasurement(), None
+        gate = s.controller.innovation_gate_um * 1e-6 if s.sensor.kind != "encoder" else 0.0
+        return HeldMeasurement(gate, reference), None
     try:
         from ..control.smith import SmithPredictor  # noqa: PLC0415
     except ImportError as exc:  # pragma: no cover - until the predictors land
@@ -91,8 +96,10 @@ def build_estimator(s: Scenario, reference: np.ndarray):
 
 
 def assemble(s: Scenario) -> Parts:
+    """The parts of a run; a reference outside the travel or the LCD is refused here, first."""
     trajectory = make_trajectory(s.trajectory, seed=s.run.seed)
     reference = trajectory.sample(s.n_cycles, s.control_period_s, lookahead_cycles(s))
+    check_envelope(s, reference)
     plant = build_plant(s)
     sensor = build_sensor(s, trajectory, plant)
     estimator, model = build_estimator(s, reference)

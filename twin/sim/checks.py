@@ -22,7 +22,8 @@ import sys
 
 from ..trajectories import make_trajectory
 
-__all__ = ["vision_sample_rate_hz", "vision_nyquist_hz", "aliasing_message", "warn_aliasing"]
+__all__ = ["vision_sample_rate_hz", "vision_nyquist_hz", "aliasing_message", "warn_aliasing",
+           "delay_rounding_message", "warn_delay_rounding"]
 
 
 def vision_sample_rate_hz(s) -> float | None:
@@ -52,6 +53,30 @@ def aliasing_message(s) -> str | None:
 def warn_aliasing(s, stream=None) -> bool:
     """Print the aliasing warning (``twin: warning: ...``) on stderr; True if it warned."""
     msg = aliasing_message(s)
+    if msg:
+        print(f"twin: warning: {msg}", file=stream or sys.stderr)
+    return msg is not None
+
+
+def delay_rounding_message(s) -> str | None:
+    """The warning for a delay that is not a whole number of control cycles (None if it is).
+
+    The loop releases measurements at control cycles, so a delay is applied rounded to
+    whole cycles; ``metrics.json`` reports the applied ``delay_ms`` beside the
+    ``requested_delay_ms``.
+    """
+    if s.sensor.kind == "encoder":
+        return None
+    applied = s.delay_cycles * s.control_period_s * 1e3
+    if abs(applied - s.sensor.delay_ms) <= 1e-9 * max(1.0, s.sensor.delay_ms):
+        return None
+    return (f"sensor.delay_ms = {s.sensor.delay_ms:g} is applied as {applied:g} ms (whole control cycles of "
+            f"{s.control_period_s * 1e3:g} ms)")
+
+
+def warn_delay_rounding(s, stream=None) -> bool:
+    """Print the delay-rounding warning on stderr; True if it warned."""
+    msg = delay_rounding_message(s)
     if msg:
         print(f"twin: warning: {msg}", file=stream or sys.stderr)
     return msg is not None

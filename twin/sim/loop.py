@@ -5,10 +5,13 @@ Every control cycle k (period T)::
     y_true(k), y_enc(k)          read the plant (depends on inputs up to k-1)
     released = sensor.poll(k)    capture if due; measurements whose delay has passed
     u(k) = controller(k, ...)    PI on the feedback estimate
+    safety.check(...)            following error, non-finite, travel, vision vs encoder
     plant.step(u(k))             physics for one period
 
-An interrupted run (Ctrl-C) keeps the cycles done so far: :func:`simulate` returns a
-:class:`RunResult` marked ``interrupted`` rather than losing them.
+Every run ends with a status (:attr:`RunResult.status`): ``ok``; ``safe-stop`` when a
+check of :mod:`twin.sim.safety` tripped (the drives are then ramped to zero and the
+table held, and the run ends shortly after, with ``stop_reason`` and ``stop_time_s``);
+``interrupted`` (Ctrl-C), keeping the cycles done so far rather than losing them.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import numpy as np
 from ..scenario import Scenario
 from .assembly import Parts, assemble
 from .result import VIOLATION_STRIDE, RunResult
+from .safety import HOLD_S, STOP_RAMP_S, SafetyMonitor
 
 __all__ = ["simulate"]
 
@@ -51,8 +55,12 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
     carriage = np.empty((n, 2))
     viol = np.empty(((n + VIOLATION_STRIDE - 1) // VIOLATION_STRIDE, 6)) if has_violation else None
     has_carriage = hasattr(plant, "carriage_position_m")
+    limited = np.zeros(n, dtype=bool)
+    monitor = SafetyMonitor(s)
+    vision = sensor.kind != "encoder"
     done = 0
     interrupted = False
+    stop = None
     t0 = time.perf_counter()
     try:
         for k in range(n):
@@ -60,8 +68,15 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
             enc[k] = plant.encoder_position_m()
             released = sensor.poll(k, plant, ref[k])
             u, y_hat = controller.update(k, released)
+            reason = monitor.check(ref[k], y_hat, enc[k], u)
+            if reason is None and vision and released:
+                reason = monitor.check_measurements(released, enc)
+            if reason is not None:
+                stop = k
+                break
             fb[k] = y_hat
             u_log[k] = u
+            limited[k] = controller.limited
             if has_carriage:
                 carriage[k] = plant.carriage_position_m()
             if has_violation and k % VIOLATION_STRIDE == 0:
@@ -70,15 +85,48 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
             done = k + 1
             if progress is not None and (done % 500 == 0 or done == n):
                 progress(done, n)
+        if stop is not None:
+            done = _safe_stop(stop, n, dt, plant, true, enc, fb, u_log, carriage if has_carriage else None,
+                              viol if has_violation else None)
+            if progress is not None:
+                progress(n, n)
     except KeyboardInterrupt:
         interrupted = True
     wall = time.perf_counter() - t0
     m = done
+    status = "interrupted" if interrupted else ("safe-stop" if stop is not None else "ok")
     return RunResult(
         scenario=s, t_s=np.arange(m) * dt, reference_m=ref[:m].copy(), true_m=true[:m], encoder_m=enc[:m],
         feedback_m=fb[:m], voltage_v=u_log[:m], carriage_m=carriage[:m] if has_carriage else true[:m],
         coupling_violation_m=viol[:(m + VIOLATION_STRIDE - 1) // VIOLATION_STRIDE] if has_violation else None,
         measurements=sensor.log_array(), wall_time_s=wall, interrupted=interrupted,
-        sensor_stats={"frames": sensor.frames, "lost_frames": sensor.lost_frames},
-        model=p.model,
+        sensor_stats=sensor.stats(), model=p.model, status=status,
+        stop_reason=monitor.reason if stop is not None else None,
+        stop_time_s=stop * dt if stop is not None else None, voltage_limited=limited[:m],
+        estimator_stats=controller.stats(), safety=monitor.summary(),
     )
+
+
+def _safe_stop(k_stop, n, dt, plant, true, enc, fb, u_log, carriage, viol) -> int:
+    """Ramp the drives from their last applied voltage to zero, then hold; returns cycles done.
+
+    The controller and the sensor are out of the loop from ``k_stop`` on: the feedback
+    column holds its last finite value.
+    """
+    u_last = u_log[k_stop - 1].copy() if k_stop > 0 else np.zeros(2)
+    held = fb[k_stop - 1].copy() if k_stop > 0 else np.full(2, np.nan)
+    ramp = max(1, int(round(STOP_RAMP_S / dt)))
+    end = min(n, k_stop + ramp + int(round(HOLD_S / dt)))
+    for j, k in enumerate(range(k_stop, end)):
+        if j:
+            true[k] = plant.true_position_m()
+            enc[k] = plant.encoder_position_m()
+        u = u_last * max(0.0, 1.0 - (j + 1) / ramp)
+        fb[k] = held
+        u_log[k] = u
+        if carriage is not None:
+            carriage[k] = plant.carriage_position_m()
+        if viol is not None and k % VIOLATION_STRIDE == 0:
+            viol[k // VIOLATION_STRIDE] = plant.coupling_violation_m()
+        plant.step(u)
+    return end

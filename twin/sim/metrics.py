@@ -3,6 +3,13 @@
 Errors are of the **true** tool point in the display (world) frame unless named
 otherwise; RMS over the run after ``run.warmup_s``.  Files are written to a temporary
 name and renamed, so a crash never leaves a half-written file.
+
+Every run has a ``status``: ``"ok"``, ``"safe-stop"`` (with ``stop_reason`` and
+``stop_time_s``; :mod:`twin.sim.safety`) or ``"interrupted"``.  A stopped run's tracking
+figures (``rms_planar_error_um``, ``max_planar_error_um``, ``rms_axis_error_um``,
+``encoder_believed_rms_error_um``) are ``null``: they describe a run that did not track,
+so they are kept apart under ``until_stop``.  ``metrics.json`` is strict JSON: a number
+that does not exist (the RMS of no cycles) is ``null``, never ``NaN``.
 """
 
 from __future__ import annotations
@@ -16,18 +23,58 @@ import numpy as np
 from ..paths import atomic_write_text
 from .result import RunResult
 
-__all__ = ["compute_metrics", "write_outputs", "format_summary"]
+__all__ = ["compute_metrics", "write_outputs", "format_summary", "json_safe", "figure", "TRACKING_FIGURES",
+           "status_text"]
+
+#: the keys that say how well a run tracked: null for a stopped run
+TRACKING_FIGURES = ("rms_planar_error_um", "max_planar_error_um", "rms_axis_error_um", "encoder_believed_rms_error_um")
 
 
 def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if x.size else float("nan")
 
 
+def _max(x: np.ndarray) -> float:
+    return float(np.max(x)) if x.size else float("nan")
+
+
+def json_safe(obj):
+    """``obj`` with every non-finite float (and numpy scalar) made JSON: NaN / inf -> None."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if np.isfinite(obj) else None
+    return obj
+
+
+def figure(m: dict, key: str) -> float:
+    """A metric as a float for arithmetic: NaN where ``metrics.json`` has null."""
+    v = m.get(key)
+    return float("nan") if v is None else float(v)
+
+
+def status_text(m: dict) -> str:
+    """``ok``, ``safe-stop 3.21 s following-error`` or ``interrupted``: one cell of a table."""
+    st = m.get("status", "ok")
+    if st == "safe-stop":
+        return f"safe-stop {m['stop_time_s']:.2f} s {m['stop_reason']}"
+    return st
+
+
 def compute_metrics(r: RunResult) -> dict:
     s = r.scenario
+    dt = s.control_period_s
     keep = r.t_s >= s.run.warmup_s
+    stopped = r.status == "safe-stop"
     err = r.reference_m - r.true_m
-    planar = np.linalg.norm(err, axis=1)[keep]
+    planar_all = np.linalg.norm(err, axis=1)
+    planar = planar_all[keep]
     enc_err = np.linalg.norm(r.reference_m - r.encoder_m, axis=1)[keep]
     gap = np.linalg.norm(r.true_m - r.encoder_m, axis=1)[keep]
     m = {
@@ -36,38 +83,75 @@ def compute_metrics(r: RunResult) -> dict:
         "sensor": s.sensor.kind,
         "controller": s.controller_label,
         "trajectory": s.trajectory.kind,
-        "duration_s": float(r.n * s.control_period_s),
+        "status": r.status,
+        "stop_reason": r.stop_reason,
+        "stop_time_s": r.stop_time_s,
+        "duration_s": float(r.n * dt),
         "wall_time_s": r.wall_time_s,
-        "real_time_factor": float(r.n * s.control_period_s / r.wall_time_s) if r.wall_time_s > 0 else None,
+        "real_time_factor": float(r.n * dt / r.wall_time_s) if r.wall_time_s > 0 else None,
         "rms_planar_error_um": _rms(planar) * 1e6,
-        "max_planar_error_um": float(planar.max() * 1e6) if planar.size else float("nan"),
+        "max_planar_error_um": _max(planar) * 1e6,
         "rms_axis_error_um": {"x": _rms(err[keep, 0]) * 1e6, "y": _rms(err[keep, 1]) * 1e6},
         "encoder_believed_rms_error_um": _rms(enc_err) * 1e6,
         "rms_true_minus_encoder_um": _rms(gap) * 1e6,
         "max_abs_voltage_v": float(np.abs(r.voltage_v).max()) if r.n else 0.0,
+        "voltage_limited_fraction": (float(np.mean(r.voltage_limited[keep])) if r.voltage_limited is not None
+                                     and keep.any() else None),
         "vision": None,
         "interrupted": r.interrupted,
         "seed": s.run.seed,
     }
+    if r.safety:
+        m["safety"] = dict(r.safety)
+        m["safety"]["max_abs_position_mm"] = {a: float(np.abs(r.true_m[:, i]).max()) * 1e3 if r.n else None
+                                              for i, a in enumerate("xy")}
+    if stopped:
+        k_stop = int(round(r.stop_time_s / dt))
+        before = planar_all[: k_stop]
+        before = before[r.t_s[: k_stop] >= s.run.warmup_s] if np.any(r.t_s[: k_stop] >= s.run.warmup_s) else before
+        m["until_stop"] = {"rms_planar_error_um": _rms(before) * 1e6, "max_planar_error_um": _max(before) * 1e6,
+                           "max_planar_error_um_with_stop": _max(planar_all) * 1e6}
+        for key in TRACKING_FIGURES:
+            m[key] = None
     if r.coupling_violation_m is not None and r.n:
         v = r.coupling_violation_m
         m["coupling_violation_rms_um"] = {
             name: _rms(v[:, i]) * 1e6 for i, name in enumerate(
                 ("x_lead", "y_lead", "x_nut", "y_nut", "x_bow", "y_bow"))}
     if s.sensor.kind != "encoder":
-        log = r.measurements
-        valid = log[:, 6] > 0.5 if log.size else np.zeros(0, bool)
-        e = np.linalg.norm(log[valid, 2:4] - log[valid, 4:6], axis=1) if log.size else np.zeros(0)
-        m["vision"] = {
-            "frames": int(r.sensor_stats.get("frames", 0)),
-            "lost_frames": int(r.sensor_stats.get("lost_frames", 0)),
-            "measurements": int(len(log)),
-            "rms_measurement_error_um": _rms(e) * 1e6,
-            "max_measurement_error_um": float(e.max() * 1e6) if e.size else float("nan"),
-            "delay_ms": s.sensor.delay_ms,
-            "interval_cycles": s.interval,
-        }
-    return m
+        m["vision"] = _vision(r, int(round(r.stop_time_s / dt)) + 1 if stopped else r.n)
+    return json_safe(m)
+
+
+def _vision(r: RunResult, polled: int) -> dict:
+    """The vision block: what the frames and measurements went through."""
+    s = r.scenario
+    log = r.measurements
+    delivered = log[:, 1] < polled if log.size else np.zeros(0, bool)
+    valid = delivered & (log[:, 6] > 0.5) if log.size else np.zeros(0, bool)
+    e = np.linalg.norm(log[valid, 2:4] - log[valid, 4:6], axis=1) if log.size else np.zeros(0)
+    st, est = r.sensor_stats, r.estimator_stats
+    return {
+        "frames": int(st.get("frames", 0)),
+        "lost_frames": int(st.get("lost_frames", 0)),
+        "measurements": int(st.get("measurements", int(delivered.sum()))),   # delivered to the controller
+        "dropped": int(st.get("dropped", 0)),
+        "late": int(st.get("late", 0)),
+        "out_of_order": int(st.get("out_of_order", 0)),
+        "lost": int(st.get("lost", 0)),
+        "rejected": int(est.get("rejected", 0)),
+        "reacquired": int(est.get("reacquired", 0)),
+        "stale": int(est.get("stale", 0)),
+        "outliers_injected": int(st.get("outliers", 0)),
+        "in_flight_at_end": int(st.get("in_flight", 0)),
+        "rms_measurement_error_um": _rms(e) * 1e6,
+        "max_measurement_error_um": _max(e) * 1e6,
+        "delay_ms": s.delay_cycles * s.control_period_s * 1e3,         # as applied: whole control cycles
+        "requested_delay_ms": s.sensor.delay_ms,
+        "delay_jitter_ms": s.sensor.delay_jitter_ms,
+        "interval_cycles": s.interval,
+        "innovation_gate_um": s.controller.innovation_gate_um,
+    }
 
 
 def write_outputs(r: RunResult, out_dir: Path, metrics: dict | None = None) -> dict:
@@ -89,26 +173,54 @@ def write_outputs(r: RunResult, out_dir: Path, metrics: dict | None = None) -> d
         np.savetxt(tmp, meas_out, delimiter=",", comments="", fmt="%.9g",
                    header="capture_s,release_s,measured_x_mm,measured_y_mm,true_x_mm,true_y_mm,valid")
         os.replace(tmp, out_dir / "measurements.csv")
-    atomic_write_text(out_dir / "metrics.json", json.dumps(metrics, indent=2) + "\n")
+    atomic_write_text(out_dir / "metrics.json", json.dumps(json_safe(metrics), indent=2, allow_nan=False) + "\n")
     return metrics
+
+
+def _um(v, width: int = 10) -> str:
+    return f"{v:{width}.2f}" if v is not None else "-".rjust(width)
 
 
 def format_summary(m: dict) -> str:
     """The few lines ``twin run`` prints of a run's metrics."""
-    lines = [
-        f"scenario {m['scenario']}: plant {m['plant']}, sensor {m['sensor']}, controller {m['controller']}",
-        f"  true RMS planar error      {m['rms_planar_error_um']:10.2f} um   (max {m['max_planar_error_um']:.2f} um)",
-        f"  encoder-believed RMS error {m['encoder_believed_rms_error_um']:10.2f} um",
-        f"  true - encoder RMS         {m['rms_true_minus_encoder_um']:10.2f} um   (what the encoder cannot see)",
-    ]
+    lines = [f"scenario {m['scenario']}: plant {m['plant']}, sensor {m['sensor']}, controller {m['controller']}"]
+    st = m.get("status", "ok")
+    if st == "safe-stop":
+        safety = m.get("safety") or {}
+        u = m.get("until_stop") or {}
+        lines += [
+            f"  status: SAFE STOP at {m['stop_time_s']:.3f} s, {m['stop_reason']}"
+            + (f" ({safety['stop_detail']})" if safety.get("stop_detail") else "")
+            + "; drives ramped to zero, table held",
+            "  no tracking figure: the run was stopped (until the stop: RMS "
+            f"{_um(u.get('rms_planar_error_um'), 0)} um, max {_um(u.get('max_planar_error_um'), 0)} um)",
+        ]
+    else:
+        lines += [
+            f"  status: {st}",
+            f"  true RMS planar error      {_um(m['rms_planar_error_um'])} um   (max {_um(m['max_planar_error_um'], 0)} um)",
+            f"  encoder-believed RMS error {_um(m['encoder_believed_rms_error_um'])} um",
+        ]
+    lines.append(f"  true - encoder RMS         {_um(m['rms_true_minus_encoder_um'])} um   (what the encoder cannot see)")
+    frac = m.get("voltage_limited_fraction")
+    if frac:
+        lines.append(f"  voltage at its limit or held by anti-windup {100 * frac:.1f} % of the cycles after the warm-up"
+                     + (": saturated, not a linear tracking figure" if frac >= 0.01 else ""))
     if m.get("vision"):
         v = m["vision"]
-        lines.append(f"  vision: {v['measurements']} measurements, {v['lost_frames']} lost frames, "
-                     f"measurement error RMS {v['rms_measurement_error_um']:.2f} um, max {v['max_measurement_error_um']:.2f} um")
+        lines.append(f"  vision: {v['measurements']} measurements delivered; {v['lost']} lost, {v['dropped']} dropped, "
+                     f"{v['late']} late, {v['out_of_order']} out of order, {v['rejected']} rejected by the gate"
+                     + (f" ({v['reacquired']} re-acquired)" if v.get("reacquired") else ""))
+        lines.append(f"          measurement error RMS {_um(v['rms_measurement_error_um'], 0)} um, "
+                     f"max {_um(v['max_measurement_error_um'], 0)} um; delay {v['delay_ms']:g} ms"
+                     + (f" (asked {v['requested_delay_ms']:g} ms: whole control cycles)"
+                        if abs(v['delay_ms'] - v['requested_delay_ms']) > 1e-9 else ""))
     if "coupling_violation_rms_um" in m:
         worst = max(m["coupling_violation_rms_um"].values())
         lines.append(f"  worst coupling violation   {worst:10.4f} um RMS")
-    lines.append(f"  {m['duration_s']:.1f} s simulated in {m['wall_time_s']:.2f} s ({m['real_time_factor']:.1f}x real time)")
-    if m.get("interrupted"):
+    rtf = m.get("real_time_factor")
+    lines.append(f"  {m['duration_s']:.1f} s simulated in {m['wall_time_s']:.2f} s"
+                 + (f" ({rtf:.1f}x real time)" if rtf else ""))
+    if st == "interrupted":
         lines.append("  INTERRUPTED: results hold the cycles done so far")
     return "\n".join(lines)

@@ -34,6 +34,12 @@ class RunResult:
     sensor_stats: dict = field(default_factory=dict)
     model: object = None
     metrics: dict | None = None       # compute_metrics(), when the caller asked for it (twin.run)
+    status: str = "ok"                # "ok" | "safe-stop" | "interrupted" (twin.sim.loop)
+    stop_reason: str | None = None    # twin.sim.safety.STOP_REASONS, for a safe stop
+    stop_time_s: float | None = None  # when the stop was triggered
+    voltage_limited: np.ndarray | None = None   # per cycle: a voltage at its limit or held by anti-windup
+    estimator_stats: dict = field(default_factory=dict)   # rejected / reacquired / stale samples
+    safety: dict = field(default_factory=dict)            # SafetyMonitor.summary()
 
     @property
     def n(self) -> int:

@@ -16,7 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..scenario import Scenario, load_scenario
-from .checks import warn_aliasing
+from .checks import warn_aliasing, warn_delay_rounding
 from .loop import simulate
 from .metrics import compute_metrics, write_outputs
 from .result import RunResult
@@ -54,6 +54,9 @@ def run(scenario: str | Path | Scenario = "default", *, set: list[str] | tuple =
     ------
     twin.errors.ScenarioError
         An unknown scenario, section or key, or a value of the wrong type or range.
+    twin.errors.UsageError
+        A reference that leaves the soft travel limits or the LCD (:mod:`twin.sim.safety`),
+        refused before anything runs or is written.
     """
     s = scenario if isinstance(scenario, Scenario) else load_scenario(str(scenario), list(set))
     if isinstance(scenario, Scenario) and set:
@@ -62,6 +65,7 @@ def run(scenario: str | Path | Scenario = "default", *, set: list[str] | tuple =
         s = s.replace(**sections)
     if warn:
         warn_aliasing(s)
+        warn_delay_rounding(s)
     result = simulate(s, progress=progress)
     result.metrics = compute_metrics(result)
     if out is not None:

@@ -8,7 +8,9 @@ trend at f over a whole number of periods, and
     gain = |Y(f)| / |R(f)|,    phase = arg Y(f) - arg R(f).
 
 The -3 dB bandwidth is where the gain first falls through -3 dB, interpolated linearly in
-dB against log f between the two dwell frequencies around it.  Two set-ups on one figure:
+dB against log f between the two dwell frequencies around it, after extra dwells have
+narrowed them to neighbouring whole-cycle periods (about 2 % apart near 10 Hz).  It is
+**never interpolated across a flagged dwell**.  Two set-ups on one figure:
 
 - ``baseline``: PI on the encoder, continuous feedback (the classic system, Fig. 6-23/24);
 - ``direct-sensing``: vision with 100 ms delay and a 50-cycle interval, modified Smith
@@ -26,15 +28,29 @@ per set-up.  Each frequency is moved to the nearest one whose period is a whole 
 of control cycles (10 Hz stays 10 Hz; 7 Hz becomes 7.04 Hz), so the window holds whole
 periods exactly.
 
-**Saturation.**  At 1 mm amplitude, 10 V and ~3.5 mm/s/V the drive cannot move faster
-than ~35 mm/s, i.e. a sine above ~5.5 Hz cannot be followed at all and the PI clips
-earlier.  Each dwell records the largest |u| and the fraction of the window spent at the
-voltage limit; dwells that touch the limit are marked on the plot, and the first of them
-is named in the report.
+**When it is not linear: the flags.**  A dwell is flagged (table, CSV, plot) when
 
-**Aliasing.**  The 10 Hz vision cannot resolve references above 5 Hz: the direct-sensing
-curve above that is not a linear frequency response (see ``twin aliasing``); the command
-warns.
+- ``voltage-limit``: the voltage sat at its limit, or the PI's integrator was held by
+  anti-windup (the output then stays just under the limit, 9.99 V, yet the loop is not
+  linear), at any cycle of the window;
+- ``distortion``: the output is no sine, e.g. friction, not the loop, shaped it (stick-slip): the table stood still for
+  half the window or more (a small dwell that never breaks away reads -120 dB), or the
+  fit leaves 15 % or more of the fundamental's RMS;
+- ``above-nyquist``: a vision set-up above its Nyquist frequency (aliased; ``twin
+  aliasing``);
+- ``stopped``: the dwell ended in a safe stop.
+
+**Amplitude.**  The default is the dissertation's 2 mm p-p.  On this loop (+8 dB of
+resonance near 5.4 Hz, up to 32 V of PI output per mm) the drive cannot follow it near
+the bandwidth: the dwells there are voltage-limited and the report says the bandwidth
+is *amplitude-limited*.  Beside it, the **linear reference** (:mod:`~twin.analyses.bode.reference`):
+the same set-ups on the linear plant at 0.1 mm p-p, where nothing is limited, with the
+baseline checked against PI + Eq. 5.1 computed from its transfer function by ``freqz``
+(:mod:`~twin.analyses.bode.linear`).  On the MuJoCo table itself no amplitude is linear
+near 10 Hz: what stays off the limit is small enough for the screw's friction to damp it.
+
+A dwell's following-error limit is raised to 3x its amplitude: above the bandwidth a
+sine asks for errors of that order by design.
 
 Examples
 --------
@@ -51,9 +67,10 @@ Examples
 """
 
 from .command import add_arguments, run_command
-from .curve import BodeCurve, bandwidth_hz, bode, warn_aliased_dwells
+from .curve import BodeCurve, bandwidth_hz, bode, crossing_bracket, refine_bandwidth, warn_aliased_dwells
 from .dwell import (
     DISSERTATION_BANDWIDTH_HZ,
+    FLAGS,
     SETUPS,
     DwellPoint,
     Fundamental,
@@ -66,11 +83,21 @@ from .dwell import (
     setup_scenario,
     snap_frequency,
 )
+from .linear import closed_loop, closed_loop_response, linear_bandwidth_hz
+from .reference import LINEAR_AMPLITUDE_MM, linear_reference
 from .report import format_table, plot_bode, read_csv, write_csv
 
 __all__ = [
     "DISSERTATION_BANDWIDTH_HZ",
+    "FLAGS",
     "SETUPS",
+    "LINEAR_AMPLITUDE_MM",
+    "closed_loop",
+    "closed_loop_response",
+    "linear_bandwidth_hz",
+    "linear_reference",
+    "crossing_bracket",
+    "refine_bandwidth",
     "default_frequencies",
     "parse_frequencies",
     "snap_frequency",

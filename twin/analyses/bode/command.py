@@ -7,7 +7,8 @@ from pathlib import Path
 
 from ...errors import UsageError
 from .curve import bode
-from .dwell import MAX_WINDOW_S, MIN_PERIODS, SETTLE_S, SETUPS, parse_frequencies, setup_scenario
+from .dwell import (MAX_WINDOW_S, MIN_PERIODS, SETTLE_S, SETUPS, check_plan, dwell_scenario, parse_frequencies,
+                    setup_scenario, snap_frequency)
 from .report import format_table, plot_bode, write_csv
 
 __all__ = ["add_arguments", "run_command"]
@@ -30,11 +31,16 @@ def add_arguments(q, scenario_args) -> None:
     q.add_argument("--min-periods", type=int, default=MIN_PERIODS, help="periods measured at least")
     q.add_argument("--max-window-s", type=float, default=MAX_WINDOW_S, help="longest measuring window")
     q.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    q.add_argument("--no-linear", action="store_true",
+                   help="skip the linear reference (the set-ups on the linear plant, Eq. 5.1, checked by freqz)")
     q.add_argument("--out", metavar="DIR", help="output folder (default results/bode-SCENARIO)")
 
 
 def run_command(args) -> int:
+    import math  # noqa: PLC0415
+
     from ...scenario import PATH_PREDICTIONS, load_scenario  # noqa: PLC0415
+    from ...sim.safety import check_scenario  # noqa: PLC0415
     base = load_scenario(args.scenario, args.set)
     freqs = parse_frequencies(args.frequencies)
     setups = [x.strip() for x in args.setups.split(",") if x.strip()]
@@ -45,30 +51,44 @@ def run_command(args) -> int:
         raise UsageError(f"--path-prediction {args.path_prediction!r}: allowed {', '.join(PATH_PREDICTIONS)}")
     if not 0 < args.amplitude_mm <= 50:
         raise UsageError(f"--amplitude-mm {args.amplitude_mm:g}: allowed above 0 up to 50")
-    if args.settle_s < 0 or args.min_periods < 1 or args.max_window_s <= 0 or args.workers < 1:
-        raise UsageError("--settle-s >= 0, --min-periods >= 1, --max-window-s > 0 and --workers >= 1")
+    for name in ("delay_ms", "corrector_gain"):
+        if not math.isfinite(getattr(args, name)):
+            raise UsageError(f"--{name.replace('_', '-')} {getattr(args, name)}: expected a finite number")
+    if args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: at least 1")
+    check_plan(freqs, base.control_period_s, args.settle_s, args.min_periods, args.max_window_s)
     if max(freqs) * base.control_period_s > 0.25:
         raise UsageError(f"--frequencies: at most {0.25 / base.control_period_s:g} Hz (four control cycles a period)")
     out = Path(args.out) if args.out else Path("results") / f"bode-{base.name}"
     _check_out(out)
-    # every set-up scenario built (validated) before any run: bad combinations exit 2 here
+    plan = {"settle_s": args.settle_s, "min_periods": args.min_periods, "max_window_s": args.max_window_s}
+    # every set-up scenario built (validated) and its dwells checked against the travel
+    # and the LCD before any run: bad combinations exit 2 here
     for name in setups:
-        setup_scenario(base, name, args.camera, args.delay_ms, args.interval_cycles, args.path_prediction,
-                       args.corrector_gain)
-    curves = bode(base, setups, freqs, args.amplitude_mm, args.camera, args.workers, True, args.delay_ms,
-                  args.interval_cycles, args.path_prediction, args.corrector_gain,
-                  settle_s=args.settle_s, min_periods=args.min_periods, max_window_s=args.max_window_s)
+        s = setup_scenario(base, name, args.camera, args.delay_ms, args.interval_cycles, args.path_prediction,
+                           args.corrector_gain)
+        for f in (min(freqs), max(freqs)):
+            check_scenario(dwell_scenario(s, snap_frequency(f, s.control_period_s), args.amplitude_mm, **plan)[0])
+    kw = dict(delay_ms=args.delay_ms, interval_cycles=args.interval_cycles, path_prediction=args.path_prediction,
+              corrector_gain=args.corrector_gain, **plan)
+    curves = bode(base, setups, freqs, args.amplitude_mm, args.camera, args.workers, True, refine=True, **kw)
+    linear, freqz_bw, freqz = [], None, None
+    if not args.no_linear and not any(c.interrupted for c in curves):
+        from .reference import freqz_baseline, linear_plant_scenario, linear_reference  # noqa: PLC0415
+        linear, freqz_bw = linear_reference(base, setups, freqs, args.workers, True, **kw)
+        if linear and "baseline" in setups:
+            freqz = freqz_baseline(linear_plant_scenario(base))
     out.mkdir(parents=True, exist_ok=True)
-    print(format_table(curves, args.amplitude_mm))
-    write_csv(curves, out / "bode.csv")
+    print(format_table(curves, args.amplitude_mm, linear, freqz_bw))
+    write_csv(curves + linear, out / "bode.csv")
     nyq = None
     if "direct-sensing" in setups:
         nyq = 0.5 / (max(1, args.interval_cycles) * base.control_period_s)
     title = (f"closed-loop response, {2 * args.amplitude_mm:g} mm p-p sine dwell, true output, "
              f"plant {base.plant.kind}, friction {base.machine.friction}")
-    plot_bode(curves, out / "bode.png", title, nyq)
+    plot_bode(curves, out / "bode.png", title, nyq, linear, freqz, freqz_bw)
     print(f"wrote {out / 'bode.csv'}, {out / 'bode.png'}")
-    if any(c.interrupted for c in curves):
+    if any(c.interrupted for c in curves + linear):
         print("twin: interrupted: the files hold the dwells finished so far", file=sys.stderr)
         return 130
     return 0

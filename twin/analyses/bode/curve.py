@@ -20,7 +20,7 @@ from .dwell import (
     snap_frequency,
 )
 
-__all__ = ["BodeCurve", "bandwidth_hz", "bode", "warn_aliased_dwells"]
+__all__ = ["BodeCurve", "bandwidth_hz", "crossing_bracket", "refine_bandwidth", "bode", "warn_aliased_dwells"]
 
 
 @dataclass
@@ -32,6 +32,8 @@ class BodeCurve:
     plant: str
     points: list = field(default_factory=list)
     interrupted: bool = False     # Ctrl-C: the points hold the dwells finished before it
+    amplitude_mm: float = 1.0
+    linear_plant: bool = False    # the same set-up on the linear plant (Eq. 5.1): the linear reference
 
     def sorted(self) -> list:
         return sorted(self.points, key=lambda p: p.frequency_hz)
@@ -45,6 +47,11 @@ class BodeCurve:
         return np.array([p.gain_db for p in self.sorted()])
 
     @property
+    def flagged(self) -> np.ndarray:
+        """Per sorted dwell: not a linear frequency response (:attr:`DwellPoint.flags`)."""
+        return np.array([not p.linear for p in self.sorted()], bool)
+
+    @property
     def phase_deg(self) -> np.ndarray:
         """Unwrapped across frequencies, starting from the branch nearest 0 deg."""
         ph = np.unwrap(np.radians([p.phase_deg for p in self.sorted()]))
@@ -54,7 +61,8 @@ class BodeCurve:
 
     @property
     def bandwidth(self) -> tuple[float | None, str]:
-        return bandwidth_hz(self.frequencies, self.gain_db)
+        """The -3 dB bandwidth, never interpolated across a flagged dwell (:func:`bandwidth_hz`)."""
+        return bandwidth_hz(self.frequencies, self.gain_db, flagged=self.flagged)
 
     @property
     def first_saturated_hz(self) -> float | None:
@@ -66,56 +74,122 @@ class BodeCurve:
         sat = [p.frequency_hz for p in self.sorted() if p.touches_limit]
         return sat[0] if sat else None
 
+    def flagged_text(self) -> str:
+        """Which dwells are flagged, by flag: ``voltage-limit at 3.45, 5.88 Hz; ...``."""
+        by_flag: dict = {}
+        for p in self.sorted():
+            for fl in p.flags:
+                by_flag.setdefault(fl, []).append(p.frequency_hz)
+        if not by_flag:
+            return "every dwell linear"
+        return "; ".join(f"{fl} at {', '.join(f'{f:.3g}' for f in fs)} Hz" for fl, fs in by_flag.items())
+
     def saturation_text(self) -> str:
         sat, touch = self.first_saturated_hz, self.first_touch_hz
         lim = f"{self.points[0].voltage_limit_v:g} V" if self.points else "the limit"
-        if sat is None and touch is None:
+        held = [p.frequency_hz for p in self.sorted() if p.limited_fraction > 0 and not p.touches_limit]
+        if sat is None and touch is None and not held:
             return "no saturation"
         parts = []
         if sat is not None:
             parts.append(f"saturates (>= {100 * SATURATED_FRACTION:g} % of the window at {lim}) from {sat:.2f} Hz")
         if touch is not None and (sat is None or touch < sat):
             parts.append(f"touches {lim} briefly from {touch:.2f} Hz")
+        if held:
+            parts.append(f"held near {lim} by anti-windup at {', '.join(f'{f:.3g}' for f in held)} Hz")
         return "; ".join(parts)
 
 
-def bandwidth_hz(f: np.ndarray, gain_db: np.ndarray, level_db: float = -3.0) -> tuple[float | None, str]:
+def bandwidth_hz(f: np.ndarray, gain_db: np.ndarray, level_db: float = -3.0,
+                 flagged=None) -> tuple[float | None, str]:
     """(bandwidth, how): the first fall through ``level_db``, interpolated in dB vs log f.
 
-    ``how`` is ``"interpolated"``, ``"below"`` (the first point is already under the
-    level: bandwidth < f[0]) or ``"above"`` (never under it: bandwidth > f[-1]).
+    Only dwells that are not ``flagged`` count, and the fall is interpolated only between
+    two of them with no flagged dwell in between: ``how`` is ``"interpolated"``,
+    ``"below"`` (the first linear dwell is already under the level: bandwidth < f),
+    ``"above"`` (no linear dwell is under it: bandwidth > the last linear dwell, f),
+    ``"flagged"`` (the fall lies across flagged dwells, whose gain is no linear figure:
+    f is the last linear dwell above the level) or ``"none"`` (no linear dwell at all).
     """
     f = np.asarray(f, float)
     g = np.asarray(gain_db, float)
-    if not f.size:
-        return None, "above"
-    if g[0] < level_db:
-        return float(f[0]), "below"
-    for i in range(1, len(f)):
-        if g[i] < level_db <= g[i - 1]:
-            x0, x1 = math.log10(f[i - 1]), math.log10(f[i])
-            a = (g[i - 1] - level_db) / (g[i - 1] - g[i])
-            return float(10 ** (x0 + a * (x1 - x0))), "interpolated"
-    return float(f[-1]), "above"
+    bad = np.zeros(f.size, bool) if flagged is None else np.asarray(flagged, bool)
+    ok = np.nonzero(~bad & np.isfinite(g))[0]
+    if not ok.size:
+        return None, "none"
+    if g[ok[0]] < level_db:
+        return float(f[ok[0]]), "below"
+    for a, b in zip(ok[:-1], ok[1:]):
+        if g[b] < level_db <= g[a]:
+            if bad[a + 1: b].any():
+                return float(f[a]), "flagged"
+            x0, x1 = math.log10(f[a]), math.log10(f[b])
+            t = (g[a] - level_db) / (g[a] - g[b])
+            return float(10 ** (x0 + t * (x1 - x0))), "interpolated"
+    if bad[ok[-1] + 1:].any():
+        return float(f[ok[-1]]), "flagged"
+    return float(f[ok[-1]]), "above"
+
+
+def crossing_bracket(f, gain_db, level_db: float = -3.0, flagged=None) -> tuple[float, float] | None:
+    """The two linear dwells the bandwidth is interpolated between (None if it is not)."""
+    f = np.asarray(f, float)
+    g = np.asarray(gain_db, float)
+    bad = np.zeros(f.size, bool) if flagged is None else np.asarray(flagged, bool)
+    if bandwidth_hz(f, g, level_db, bad)[1] != "interpolated":
+        return None
+    ok = np.nonzero(~bad & np.isfinite(g))[0]
+    for a, b in zip(ok[:-1], ok[1:]):
+        if g[b] < level_db <= g[a]:
+            return float(f[a]), float(f[b])
+    return None   # pragma: no cover - bandwidth_hz said interpolated
+
+
+def refine_bandwidth(curve: BodeCurve, s, amplitude_mm: float, max_dwells: int = 8, **plan) -> int:
+    """Locate -3 dB by measurement: bisect (in log f, on whole-cycle periods) between the two
+    linear dwells around it, one dwell at a time, until they are neighbouring periods or a
+    new dwell is flagged.  Returns the dwells added; ``curve.points`` holds them."""
+    dt = s.control_period_s
+    added = 0
+    while added < max_dwells:
+        bracket = crossing_bracket(curve.frequencies, curve.gain_db, flagged=curve.flagged)
+        if bracket is None:
+            break
+        fa, fb = bracket
+        fm = snap_frequency(math.sqrt(fa * fb), dt)
+        if not fa * (1 + 1e-9) < fm < fb * (1 - 1e-9):
+            break                                   # neighbouring periods: as fine as the grid goes
+        ds, settle, n = dwell_scenario(s, fm, amplitude_mm, **plan)
+        p = run_dwell((curve.setup, ds, fm, settle, n))
+        if p.interrupted:
+            raise KeyboardInterrupt
+        curve.points.append(p)
+        added += 1
+        if not p.linear:
+            break
+    return added
 
 
 def _bw_text(curve: BodeCurve) -> str:
     bw, how = curve.bandwidth
     if bw is None:
-        return "n/a"
-    return {"interpolated": f"{bw:.2f} Hz", "below": f"< {bw:g} Hz", "above": f"> {bw:g} Hz"}[how]
+        return "n/a: no linear dwell"
+    return {"interpolated": f"{bw:.2f} Hz", "below": f"< {bw:g} Hz", "above": f"> {bw:g} Hz",
+            "flagged": f"not linear: the gain falls through -3 dB only across flagged dwells "
+                       f"(the last linear dwell above it: {bw:.3g} Hz)"}[how]
 
 
 def bode(base, setups=SETUPS, frequencies=None, amplitude_mm: float = 1.0, camera: bool = False,
          workers: int = 2, progress: bool = True, delay_ms: float = 100.0, interval_cycles: int = 50,
          path_prediction: str = "interp2", corrector_gain: float = 1.0, warn: bool = True,
-         **plan) -> list[BodeCurve]:
+         refine: bool = False, **plan) -> list[BodeCurve]:
     """Sine-dwell every frequency under every set-up; one :class:`BodeCurve` per set-up.
 
     Every dwell's scenario is built (and so validated) before any runs.  With
     ``workers > 1`` dwells run in a process pool (spawned, so no GL context is shared),
-    longest first.  Ctrl-C stops the sweep: the curves keep the dwells already finished
-    and are marked ``interrupted``.
+    longest first.  With ``refine``, extra dwells then locate each -3 dB crossing between
+    two linear dwells (:func:`refine_bandwidth`).  Ctrl-C stops the sweep: the curves keep
+    the dwells already finished and are marked ``interrupted``.
     """
     freqs = frequencies or default_frequencies()
     dt = base.control_period_s
@@ -125,7 +199,8 @@ def bode(base, setups=SETUPS, frequencies=None, amplitude_mm: float = 1.0, camer
         label = SETUP_LABELS[name] if name == "baseline" else (
             f"direct sensing: {delay_ms:g} ms | {interval_cycles} cycles, {s.controller_label}"
             + (f" {corrector_gain:g} V/mm" if corrector_gain > 0 else "") + f", {s.sensor.kind}")
-        curves.append(BodeCurve(name, label, s.controller_label, s.sensor.kind, s.plant.kind))
+        curves.append(BodeCurve(name, label, s.controller_label, s.sensor.kind, s.plant.kind,
+                                amplitude_mm=float(amplitude_mm)))
         for f in sorted({snap_frequency(f, dt) for f in freqs}):
             ds, settle, n = dwell_scenario(s, f, amplitude_mm, **plan)
             tasks.append((name, ds, f, settle, n))
@@ -133,6 +208,8 @@ def bode(base, setups=SETUPS, frequencies=None, amplitude_mm: float = 1.0, camer
         warn_aliased_dwells(tasks)
     _prewarm_models([t[1] for t in tasks])
     by_name = {c.setup: c for c in curves}
+    scenarios = {t[0]: setup_scenario(base, t[0], camera, delay_ms, interval_cycles, path_prediction, corrector_gain)
+                 for t in tasks}
     tasks.sort(key=lambda t: -t[1].run.duration_s)   # longest first: the pool ends together
     bar = None
     if progress:
@@ -151,6 +228,9 @@ def bode(base, setups=SETUPS, frequencies=None, amplitude_mm: float = 1.0, camer
         with Pool(workers) as pool:
             for p in pool.map_unordered(run_dwell, tasks):
                 take(p)
+        if refine:
+            for c in curves:
+                refine_bandwidth(c, scenarios[c.setup], amplitude_mm, **plan)
     except KeyboardInterrupt:
         for c in curves:
             c.interrupted = True

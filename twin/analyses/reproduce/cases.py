@@ -60,11 +60,15 @@ def run_case(case: tuple) -> dict:
     with the table) and without it (``rms_clean_um``), in um.
     """
     from ...sim.loop import simulate  # noqa: PLC0415
-    from ...sim.metrics import compute_metrics  # noqa: PLC0415
+    from ...sim.metrics import compute_metrics, figure  # noqa: PLC0415
     delay_ms, interval, method, duration_s, noise, gain = case
     s = case_scenario(delay_ms, interval, method, duration_s, noise, gain)
     r = simulate(s)
     m = compute_metrics(r)
+    if r.status != "ok":                 # stopped safely: no tracking figure to set beside the table's
+        nan = float("nan")
+        return {"rms_um": nan, "rms_clean_um": nan, "rms_x_um": nan, "max_um": nan,
+                "max_abs_voltage_v": m["max_abs_voltage_v"], "status": m["status"]}
     keep = r.t_s >= s.run.warmup_s
     err = (r.reference_m - r.true_m)[keep]
     clean = float(np.sqrt(np.mean(np.sum(err ** 2, axis=1)))) * 1e6
@@ -73,9 +77,10 @@ def run_case(case: tuple) -> dict:
         n = np.random.default_rng([s.run.seed, 99]).normal(0.0, RECORDING_NOISE_UM * 1e-6, err.shape)
         rms = float(np.sqrt(np.mean(np.sum((err - n) ** 2, axis=1)))) * 1e6
     else:
-        rms = m["rms_planar_error_um"]
+        rms = figure(m, "rms_planar_error_um")
     return {"rms_um": rms, "rms_clean_um": clean, "rms_x_um": m["rms_axis_error_um"]["x"],
-            "max_um": m["max_planar_error_um"], "max_abs_voltage_v": m["max_abs_voltage_v"]}
+            "max_um": figure(m, "max_planar_error_um"), "max_abs_voltage_v": m["max_abs_voltage_v"],
+            "status": m["status"]}
 
 
 def _progress(total: int, enabled: bool):
@@ -135,6 +140,7 @@ def reproduce(tables=None, out_dir: str | Path | None = "results/reproduce", wor
         res = results[(r["delay_ms"], r["interval_cycles"], r["method"])]
         r["ours_um"] = res["rms_um"]
         r["ours_clean_um"] = res["rms_clean_um"]
+        r["status"] = res.get("status", "ok")          # "safe-stop": no figure (NaN) beside theirs
         r["diff_um"] = r["ours_um"] - r["published_um"]
         r["diff_pct"] = 100.0 * r["diff_um"] / r["published_um"]
         r["within"] = abs(r["diff_pct"]) <= 100 * TOLERANCE

@@ -59,11 +59,11 @@ def _point_scenario(s, timing: TimingModel, n: int, noise_um: float, seed: int, 
 
 def _run_point(args) -> dict:
     from ...sim.loop import simulate  # noqa: PLC0415
-    from ...sim.metrics import compute_metrics  # noqa: PLC0415
+    from ...sim.metrics import compute_metrics, figure  # noqa: PLC0415
     s, = args
     m = compute_metrics(simulate(s))
-    return {"rms_um": m["rms_planar_error_um"],
-            "vision_um": (m["vision"] or {}).get("rms_measurement_error_um", float("nan")),
+    return {"rms_um": figure(m, "rms_planar_error_um"),      # NaN for a run stopped safely
+            "vision_um": figure(m["vision"] or {}, "rms_measurement_error_um"),
             "max_v": m["max_abs_voltage_v"]}
 
 
@@ -163,11 +163,11 @@ def _linear_rho(s, timing: TimingModel, n: int) -> float:
 def camera_check(s, timing: TimingModel, n: int, duration_s: float | None = None) -> dict:
     """The optimum re-run with the rendered camera (``averaging = N``), beside the emulation."""
     from ...sim.loop import simulate  # noqa: PLC0415
-    from ...sim.metrics import compute_metrics  # noqa: PLC0415
+    from ...sim.metrics import compute_metrics, figure  # noqa: PLC0415
     s, _ = tradeoff_scenario(s)
     e = _point_scenario(s, timing, n, 0.0, s.run.seed, duration_s)
     c = e.replace(sensor={"kind": "camera", "averaging": int(n)})
     m = compute_metrics(simulate(c))
-    return {"N": n, "total_um": m["rms_planar_error_um"],
+    return {"N": n, "total_um": figure(m, "rms_planar_error_um"),
             "vision_um": (m["vision"] or {}).get("rms_measurement_error_um"),
             "lost_frames": (m["vision"] or {}).get("lost_frames"), "wall_time_s": m["wall_time_s"]}

@@ -1,0 +1,199 @@
+"""Safety as a CNC control does it: refuse a program that cannot run, stop one that goes wrong.
+
+**Before the run** (:func:`check_envelope`, exit status 2, nothing written): the whole
+reference of the run must stay inside the **soft travel limits**, +-``machine.travel_mm``/2
+on each axis (the guideway end stops sit at +-60 mm, beyond every allowed soft limit),
+and, for a vision sensor, the target drawn at every reference point must lie wholly on
+the **LCD** (its 135 mm panel, less the target's radius).  A reference that starts or
+passes outside is refused with the time and place it leaves and the keys to change.
+
+**During the run** (:class:`SafetyMonitor`, every control cycle), any of these triggers a
+**safe stop**:
+
+``following-error``
+    \\|reference - feedback\\| above ``controller.following_error_limit_um`` (default
+    1000 um; 0 = off).  The feedback is what the controller closes its loop on (encoder,
+    held vision, Smith estimate), as a CNC watches command minus position feedback.  Why
+    1 mm: it is about 40x the largest following error of any set-up that works in the
+    twin (as-built circle, 23 um max for the Smith family, 20 um encoder PI; the
+    dissertation's worst hardware RMS 70 um), so no working run comes near it; a held
+    measurement 200 ms old at the dissertation's 1.3 mm/s still lags only 0.25 mm.  It is
+    a fifth of the error at which the camera loses the target (the 14 mm high field of
+    view less the target's radius: about 5 mm), so a vision loop that goes unstable is
+    stopped while it still sees, and a runaway at the drive's top speed (35 mm/s at 10 V)
+    crosses it in under 30 ms, far inside the travel.  ``twin bode`` raises it for its
+    dwells (a sine above the bandwidth asks for errors of the order of its amplitude).
+``non-finite``
+    a voltage or a feedback estimate that is NaN or infinite (an unstable model running
+    away, a corrector gain far past its stability bound): it is never applied.
+``travel-limit``
+    the encoders + nominal kinematics more than 1 mm past a soft limit: what the
+    following error cannot see when the feedback itself is wrong.
+``vision-encoder-disagreement``
+    three valid vision measurements in a row further than ``controller.disagreement_limit_um``
+    (default 1000 um; 0 = off) from the encoder + kinematics position *at their capture*:
+    the two paths differ by the machine's errors (as-built: up to 30 um), never by a
+    millimetre unless one of them is wrong (a camera knocked off its mount, a wrong
+    target locked, a screw slipping in its coupling).  One wild frame is the outlier
+    gate's business, not a reason to stop.
+
+A safe stop ramps the drive voltages linearly to zero over :data:`STOP_RAMP_S` and then
+holds them at zero; an unloaded leadscrew does not backdrive, so its friction holds the
+table.  The run ends :data:`HOLD_S` after the ramp, marked ``safe-stop`` with the reason
+and the time.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+from ..errors import UsageError
+
+__all__ = ["STOP_REASONS", "STOP_RAMP_S", "HOLD_S", "OVERTRAVEL_M", "DISAGREEMENT_RUN",
+           "check_envelope", "check_scenario", "SafetyMonitor"]
+
+STOP_REASONS = ("following-error", "non-finite", "travel-limit", "vision-encoder-disagreement")
+
+#: drives ramped from their last voltage to zero over this time
+STOP_RAMP_S = 0.05
+#: the table shown held at zero volts for this long before the run ends
+HOLD_S = 0.25
+#: how far past a soft limit the encoder position may go before the stop
+OVERTRAVEL_M = 1e-3
+#: consecutive disagreeing vision measurements that stop the run
+DISAGREEMENT_RUN = 3
+
+
+@lru_cache(maxsize=8)
+def _lcd(target: str, radius_px: float):
+    import mujoco  # noqa: PLC0415 - only a vision scenario needs the panel's geometry
+
+    from ..machine.table import MODEL_PATH  # noqa: PLC0415
+    from ..sensing.display import LCDDisplay  # noqa: PLC0415
+    return LCDDisplay(mujoco.MjModel.from_xml_path(str(MODEL_PATH)), target=target, target_radius_px=radius_px)
+
+
+def _where(ref: np.ndarray, bad: np.ndarray, dt: float) -> tuple[int, str]:
+    k = int(np.argmax(bad))
+    return k, f"({ref[k, 0] * 1e3:.3f}, {ref[k, 1] * 1e3:.3f}) mm at t = {k * dt:.3f} s"
+
+
+def check_envelope(s, reference: np.ndarray) -> None:
+    """Refuse (UsageError) a run whose reference leaves the soft limits or the LCD.
+
+    Parameters
+    ----------
+    s : Scenario
+    reference : ndarray (n, 2)
+        The reference of the run's cycles (m); look-ahead beyond the run is not commanded
+        and not checked.
+    """
+    ref = np.asarray(reference, dtype=float)[: s.n_cycles]
+    dt = s.control_period_s
+    half = 0.5 * s.machine.travel_mm * 1e-3
+    out = np.any(np.abs(ref) > half + 1e-12, axis=1)
+    if out.any():
+        k, where = _where(ref, out, dt)
+        start = "starts" if k == 0 else "leaves the soft travel limits"
+        raise UsageError(f"the reference {start} at {where}: the travel is +-{half * 1e3:g} mm per axis "
+                         f"(machine.travel_mm = {s.machine.travel_mm:g}); move trajectory.center_mm or make "
+                         "the amplitude / radius smaller")
+    if s.sensor.kind == "encoder":
+        return
+    lcd = _lcd(s.sensor.target, float(s.sensor.target_radius_px))
+    off = ~lcd.fits(ref)
+    if off.any():
+        _, where = _where(ref, off, dt)
+        raise UsageError(f"the reference leaves the LCD at {where}: the whole target (radius "
+                         f"{s.sensor.target_radius_px:g} LCD pixels) must be on the {lcd.width * lcd.pitch_m * 1e3:.1f} mm "
+                         "panel for the camera to see it; keep the reference nearer the panel's centre or "
+                         "use a smaller sensor.target_radius_px")
+
+
+def check_scenario(s) -> None:
+    """:func:`check_envelope` of a scenario's own reference (what a command calls before any work)."""
+    from ..trajectories import make_trajectory  # noqa: PLC0415
+    ref = make_trajectory(s.trajectory, seed=s.run.seed).sample(s.n_cycles, s.control_period_s)
+    check_envelope(s, ref)
+
+
+class SafetyMonitor:
+    """The run-time checks of one run (module doc); :meth:`check` once per control cycle.
+
+    Parameters
+    ----------
+    s : Scenario
+    """
+
+    def __init__(self, s):
+        c = s.controller
+        self.following_limit_m = c.following_error_limit_um * 1e-6
+        self.disagreement_limit_m = c.disagreement_limit_um * 1e-6 if s.sensor.kind != "encoder" else 0.0
+        self.travel_m = 0.5 * s.machine.travel_mm * 1e-3 + OVERTRAVEL_M
+        self._fe2 = self.following_limit_m ** 2
+        self._d2 = self.disagreement_limit_m ** 2
+        self.reset()
+
+    def reset(self) -> None:
+        self.max_following_error_m = 0.0
+        self.max_disagreement_m = 0.0
+        self._disagreeing = 0
+        self.reason: str | None = None
+        self.detail = ""
+
+    def check(self, reference, feedback, encoder, voltage) -> str | None:
+        """The stop reason for this cycle, or None.  Arguments are per-axis (m, V)."""
+        (rx, ry), (fx, fy), (ex, ey), (ux, uy) = (reference.tolist(), feedback.tolist(),
+                                                  encoder.tolist(), voltage.tolist())
+        if not (math.isfinite(ux) and math.isfinite(uy) and math.isfinite(fx) and math.isfinite(fy)):
+            return self._stop("non-finite", f"voltage ({ux:g}, {uy:g}) V, feedback ({fx:g}, {fy:g}) m")
+        dx, dy = rx - fx, ry - fy
+        e2 = dx * dx + dy * dy
+        if e2 > self.max_following_error_m ** 2:
+            self.max_following_error_m = math.sqrt(e2)
+        if self._fe2 and e2 > self._fe2:
+            return self._stop("following-error", f"{math.sqrt(e2) * 1e6:.0f} um > "
+                                                 f"{self.following_limit_m * 1e6:g} um")
+        if not (abs(ex) <= self.travel_m and abs(ey) <= self.travel_m):
+            return self._stop("travel-limit", f"encoder at ({ex * 1e3:.3f}, {ey * 1e3:.3f}) mm, limit "
+                                              f"+-{self.travel_m * 1e3:g} mm")
+        return None
+
+    def check_measurements(self, released, encoder_log: np.ndarray) -> str | None:
+        """Vision against the encoder path at each released measurement's capture."""
+        for m in released:
+            if not m.valid:
+                continue
+            c = int(m.capture_cycle)
+            if not 0 <= c < len(encoder_log):
+                continue
+            d = np.asarray(m.position_m, dtype=float) - encoder_log[c]
+            d2 = float(d @ d)
+            if not math.isfinite(d2):
+                continue
+            self.max_disagreement_m = max(self.max_disagreement_m, math.sqrt(d2))
+            if self._d2 and d2 > self._d2:
+                self._disagreeing += 1
+                if self._disagreeing >= DISAGREEMENT_RUN:
+                    return self._stop("vision-encoder-disagreement",
+                                      f"{DISAGREEMENT_RUN} measurements in a row {math.sqrt(d2) * 1e6:.0f} um from "
+                                      f"the encoder path (limit {self.disagreement_limit_m * 1e6:g} um)")
+            else:
+                self._disagreeing = 0
+        return None
+
+    def _stop(self, reason: str, detail: str) -> str:
+        self.reason, self.detail = reason, detail
+        return reason
+
+    def summary(self) -> dict:
+        """For ``metrics.json``: the limits and how near the run came to them."""
+        return {"following_error_limit_um": self.following_limit_m * 1e6,
+                "max_following_error_um": self.max_following_error_m * 1e6,
+                "disagreement_limit_um": self.disagreement_limit_m * 1e6 or None,
+                "max_disagreement_um": self.max_disagreement_m * 1e6 if self.disagreement_limit_m else None,
+                "travel_limit_mm": (self.travel_m - OVERTRAVEL_M) * 1e3,
+                "stop_detail": self.detail or None}
