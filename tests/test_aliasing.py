@@ -49,7 +49,9 @@ def test_the_start_up_warning():
 def test_run_warns_at_start_up(tmp_path, capsys):
     assert main(["run", "default", "--set", TF, "--set", "sensor.kind=emulated", "--set", "sensor.interval_cycles=50",
                  "--set", "trajectory.frequency_hz=7", "--set", "trajectory.amplitude_mm=0.1",
-                 "--set", "run.duration_s=1", "--set", "run.warmup_s=0.2", "--out", str(tmp_path / "r")]) == 0
+                 "--set", "run.duration_s=1", "--set", "run.warmup_s=0.2",
+                 "--set", "controller.following_error_limit_um=0",     # PI on aliased vision swings
+                 "--out", str(tmp_path / "r")]) == 0
     assert "warning" in capsys.readouterr().err
 
 

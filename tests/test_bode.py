@@ -136,3 +136,64 @@ def test_cli_bad_input_exits_2_and_writes_nothing(extra, words, tmp_path, capsys
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and words in err
     assert not out.exists()
+
+
+# -- when it is not linear (issue 12) --------------------------------------------------------
+
+
+def _dwell(setup, f, amplitude_mm, *overrides):
+    from twin.analyses.bode import run_dwell, setup_scenario
+    from twin.analyses.bode.dwell import dwell_scenario
+    s = setup_scenario(load_scenario("default", list(overrides)), setup)
+    f = snap_frequency(f, s.control_period_s)
+    ds, settle, n = dwell_scenario(s, f, amplitude_mm, **FAST)
+    return run_dwell((setup, ds, f, settle, n))
+
+
+def test_a_dwell_held_by_anti_windup_is_flagged():
+    """2 mm p-p at 3.45 Hz on the table: the output never reaches 10 V (9.99 V), the
+    integrator is held by anti-windup: not linear, flagged."""
+    p = _dwell("baseline", 3.45, 1.0)
+    assert not p.touches_limit and p.max_abs_voltage_v > 9.5
+    assert p.limited_fraction > 0.05 and "voltage-limit" in p.flags
+
+
+def test_stick_slip_is_flagged():
+    """0.1 mm p-p at 5.4 Hz: the table never breaks away (-120 dB): flagged, not a gain."""
+    p = _dwell("baseline", 5.4, 0.05)
+    assert p.gain_db < -60 and p.stuck_fraction > 0.9 and "distortion" in p.flags
+    assert _dwell("baseline", 0.5, 1.0).linear
+
+
+def test_above_the_vision_nyquist_is_flagged():
+    p = _dwell("direct-sensing", 8.0, 0.05, TF)
+    assert p.aliased and "above-nyquist" in p.flags
+
+
+def test_bandwidth_is_never_interpolated_across_a_flagged_dwell():
+    f, g = [1, 2, 4, 8], [0.0, 1.0, -1.0, -9.0]
+    assert bandwidth_hz(f, g)[1] == "interpolated"
+    assert bandwidth_hz(f, g, flagged=[False, False, True, False]) == (2.0, "flagged")
+    assert bandwidth_hz(f, g, flagged=[False, False, False, True]) == (4.0, "flagged")
+    # a flagged stick-slip dwell at -117 dB is no fall through -3 dB
+    bw, how = bandwidth_hz([0.1, 1, 10], [-117.0, 0.0, -6.0], flagged=[True, False, False])
+    assert how == "interpolated" and 1 < bw < 10
+    assert bandwidth_hz([1, 2], [0, -1], flagged=[True, True]) == (None, "none")
+
+
+def test_two_mm_pp_is_amplitude_limited_and_the_linear_reference_matches_freqz():
+    """On the linear plant at 0.1 mm p-p, with the -3 dB crossing located by extra dwells,
+    the baseline's bandwidth is PI + Eq. 5.1's closed loop from its transfer function."""
+    from twin.analyses.bode import closed_loop, format_table, linear_bandwidth_hz, linear_reference
+    s = load_scenario("default", [TF])
+    (curve,) = bode(s, setups=("baseline",), frequencies=[1.0, 5.0, 12.0], amplitude_mm=1.0, workers=1,
+                    progress=False, warn=False, refine=True, **FAST)
+    assert curve.bandwidth[1] == "flagged"            # 5 and 12 Hz sit at the voltage limit
+    linear, freqz_bw = linear_reference(s, ("baseline",), [1.0, 5.0, 12.0], workers=1, progress=False, **FAST)
+    bw, how = linear[0].bandwidth
+    assert freqz_bw == pytest.approx(linear_bandwidth_hz(*closed_loop(10.0, 0.05, 0.002)))
+    assert freqz_bw == pytest.approx(9.69, abs=0.01)              # the issue's independent calculation
+    assert how == "interpolated" and bw == pytest.approx(freqz_bw, rel=0.005)
+    assert len(linear[0].points) > 3 and all(p.linear for p in linear[0].points)
+    text = format_table([curve], 1.0, linear, freqz_bw)
+    assert "amplitude-limited at 2 mm p-p" in text and "freqz" in text

@@ -113,8 +113,11 @@ def test_camera_in_the_loop_measures_within_microns():
     from twin.sim.metrics import compute_metrics
     from twin.scenario import load_scenario
 
+    # PI on 10 Hz vision swings by millimetres; this is about the measurement, not the loop,
+    # so the following-error limit is off and the run lasts its 2 s
     s = load_scenario("default", ['sensor.kind="camera"', "sensor.interval_cycles=50",
-                                  "sensor.delay_ms=20", "run.duration_s=2.0", "run.warmup_s=0.5"])
+                                  "sensor.delay_ms=20", "run.duration_s=2.0", "run.warmup_s=0.5",
+                                  "controller.following_error_limit_um=0"])
     parts = assemble(s)
     r = simulate(s, parts=parts)
     v = compute_metrics(r)["vision"]

@@ -20,6 +20,10 @@ def check_writable(path: Path | str | None, flag: str, is_dir: bool = True) -> N
     if path is None:
         return
     path = Path(path)
+    if is_dir and path.exists() and not path.is_dir():
+        raise UsageError(f"{flag} {path}: is a file, not a folder (choose a folder)")
+    if not is_dir and path.is_dir():
+        raise UsageError(f"{flag} {path}: is a folder, not a file (give a file name)")
     probe = path if is_dir else path.parent
     while not probe.exists():
         probe = probe.parent
@@ -41,8 +45,12 @@ def atomic_write_text(path: Path | str, text: str) -> None:
     """
     path = Path(path)
     tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)      # never leave the temporary behind
+        raise
 
 
 def cache_dir() -> Path:

@@ -137,8 +137,11 @@ def demo_scenario(base, frequency_hz: float = 7.0, interval_cycles: int | None =
     if controller:
         probe = base.replace(sensor={"kind": sensor.get("kind", base.sensor.kind)})
         ctrl = setup_overrides(controller, probe)["controller"]
-    return base.replace(run={"duration_s": float(duration_s), "warmup_s": min(1.0, 0.5 * duration_s)},
-                        trajectory=traj, sensor=sensor, controller=ctrl)
+    from ..sim.safety import sine_test_limit_um  # noqa: PLC0415
+    s = base.replace(run={"duration_s": float(duration_s), "warmup_s": min(1.0, 0.5 * duration_s)},
+                     trajectory=traj, sensor=sensor, controller=ctrl)
+    # a sine the loop cannot follow, on purpose: the following-error limit of a test signal
+    return s.replace(controller={"following_error_limit_um": sine_test_limit_um(s, s.trajectory.amplitude_mm)})
 
 
 def aliasing_demo(s, warmup_s: float | None = None) -> AliasingDemo:

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import UsageError
 from ..lti import EQ_5_1
 from ..paths import atomic_write_text, check_writable
 from ..scenario import load_scenario
@@ -54,8 +55,18 @@ def add_arguments(q, scenario_args) -> None:
     q.add_argument("--json", metavar="FILE", help="also write the fitted model as JSON")
 
 
+#: the sweep's length: at least 10 s (a shorter 0.01-10 Hz sweep leaves the fit under 3 s
+#: per decade of frequency), at most an hour (the longest run a scenario allows)
+DURATION_RANGE_S = (10.0, 3600.0)
+
+
 def run_command(args) -> int:
+    import math  # noqa: PLC0415
     s = load_scenario(args.scenario, args.set)
+    lo, hi = DURATION_RANGE_S
+    if not (math.isfinite(args.duration_s) and lo <= args.duration_s <= hi):
+        raise UsageError(f"--duration-s {args.duration_s:g}: the sweep takes {lo:g} to {hi:g} s "
+                         "(default 120, the dissertation's)")
     check_writable(args.json, "--json", is_dir=False)
     rep = identify(s.machine, duration_s=args.duration_s)
     print(format_report(rep))

@@ -55,6 +55,14 @@ def add_arguments(q, scenario_args) -> None:
 
 
 def run_command(args) -> int:
+    import math  # noqa: PLC0415
+
+    from ..errors import UsageError  # noqa: PLC0415
+    from ..scenario import MachineConfig  # noqa: PLC0415
+    lo, hi = {f.name: f for f in dataclasses.fields(MachineConfig)}["drive_offset_v"].metadata["range"]
+    if not (math.isfinite(args.drive_offset_v) and lo <= args.drive_offset_v <= hi):
+        raise UsageError(f"--drive-offset-v {args.drive_offset_v:g}: allowed {lo:g} to {hi:g} V "
+                         "(as machine.drive_offset_v)")
     print("App. F: open loop, 20 V p-p 0.5 Hz sine on X, per lubrication state")
     print(f"{'friction':10s}{'p-p mm':>10s}{'published':>11s}{'drift mm/period':>17s}{'published':>11s}")
     for r in lubrication_table(args.drive_offset_v):

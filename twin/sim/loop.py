@@ -62,15 +62,20 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
     interrupted = False
     stop = None
     t0 = time.perf_counter()
+    # an overflow in a model running away shows up as a non-finite voltage, which the
+    # safety monitor stops on; numpy's warnings would only repeat it on stderr
+    errstate = np.errstate(over="ignore", invalid="ignore")
+    errstate.__enter__()
     try:
         for k in range(n):
             true[k] = plant.true_position_m()
             enc[k] = plant.encoder_position_m()
             released = sensor.poll(k, plant, ref[k])
             u, y_hat = controller.update(k, released)
-            reason = monitor.check(ref[k], y_hat, enc[k], u)
-            if reason is None and vision and released:
-                reason = monitor.check_measurements(released, enc)
+            # the more specific diagnosis first: vision against encoder, then the loop
+            reason = monitor.check_measurements(released, enc) if vision and released else None
+            if reason is None:
+                reason = monitor.check(ref[k], y_hat, enc[k], u)
             if reason is not None:
                 stop = k
                 break
@@ -92,6 +97,8 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
                 progress(n, n)
     except KeyboardInterrupt:
         interrupted = True
+    finally:
+        errstate.__exit__(None, None, None)
     wall = time.perf_counter() - t0
     m = done
     status = "interrupted" if interrupted else ("safe-stop" if stop is not None else "ok")

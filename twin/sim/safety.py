@@ -11,18 +11,22 @@ passes outside is refused with the time and place it leaves and the keys to chan
 **safe stop**:
 
 ``following-error``
-    \\|reference - feedback\\| above ``controller.following_error_limit_um`` (default
-    1000 um; 0 = off).  The feedback is what the controller closes its loop on (encoder,
-    held vision, Smith estimate), as a CNC watches command minus position feedback.  Why
-    1 mm: it is about 40x the largest following error of any set-up that works in the
-    twin (as-built circle, 23 um max for the Smith family, 20 um encoder PI; the
-    dissertation's worst hardware RMS 70 um), so no working run comes near it; a held
-    measurement 200 ms old at the dissertation's 1.3 mm/s still lags only 0.25 mm.  It is
-    a fifth of the error at which the camera loses the target (the 14 mm high field of
-    view less the target's radius: about 5 mm), so a vision loop that goes unstable is
-    stopped while it still sees, and a runaway at the drive's top speed (35 mm/s at 10 V)
-    crosses it in under 30 ms, far inside the travel.  ``twin bode`` raises it for its
-    dwells (a sine above the bandwidth asks for errors of the order of its amplitude).
+    |reference - position| above ``controller.following_error_limit_um`` (default 1000
+    um; 0 = off), for either of two positions: the feedback the controller closes its
+    loop on (encoder, held vision, Smith estimate), as a CNC watches command minus
+    position feedback; and the encoders + nominal kinematics corrected by the latest
+    vision-minus-encoder offset (the median of the last three), which is there every
+    cycle when the vision is late or intermittent, so a vision loop running away is seen
+    as it happens, not at its next frame. Why 1 mm: it is 25x the largest
+    following error of any set-up that works in the twin (the as-built circle: 39 um for
+    the Smith family, 35 um encoder PI, start-up included) and 10x the dissertation's
+    worst hardware RMS (103 um), so no working run comes near it; a held measurement 200 ms old at the dissertation's
+    1.3 mm/s still lags only 0.25 mm. It is a fifth of the error at which the camera
+    loses the target (the 14 mm high field of view less the target's radius: about 5
+    mm), so a vision loop that goes unstable is stopped while it still sees, and a
+    runaway at the drive's top speed (35 mm/s at 10 V) crosses it in under 30 ms, far
+    inside the travel. ``twin bode`` and ``twin aliasing`` raise it for their test sines
+    (:func:`sine_test_limit_um`).
 ``non-finite``
     a voltage or a feedback estimate that is NaN or infinite (an unstable model running
     away, a corrector gain far past its stability bound): it is never applied.
@@ -32,7 +36,7 @@ passes outside is refused with the time and place it leaves and the keys to chan
 ``vision-encoder-disagreement``
     three valid vision measurements in a row further than ``controller.disagreement_limit_um``
     (default 1000 um; 0 = off) from the encoder + kinematics position *at their capture*:
-    the two paths differ by the machine's errors (as-built: up to 30 um), never by a
+    the two paths differ by the machine's errors (as-built: up to 17 um), never by a
     millimetre unless one of them is wrong (a camera knocked off its mount, a wrong
     target locked, a screw slipping in its coupling).  One wild frame is the outlier
     gate's business, not a reason to stop.
@@ -46,14 +50,15 @@ and the time.
 from __future__ import annotations
 
 import math
+from collections import deque
 from functools import lru_cache
 
 import numpy as np
 
 from ..errors import UsageError
 
-__all__ = ["STOP_REASONS", "STOP_RAMP_S", "HOLD_S", "OVERTRAVEL_M", "DISAGREEMENT_RUN",
-           "check_envelope", "check_scenario", "SafetyMonitor"]
+__all__ = ["STOP_REASONS", "STOP_RAMP_S", "HOLD_S", "OVERTRAVEL_M", "DISAGREEMENT_RUN", "TEST_SIGNAL_FACTOR",
+           "check_envelope", "check_scenario", "sine_test_limit_um", "SafetyMonitor"]
 
 STOP_REASONS = ("following-error", "non-finite", "travel-limit", "vision-encoder-disagreement")
 
@@ -65,6 +70,20 @@ HOLD_S = 0.25
 OVERTRAVEL_M = 1e-3
 #: consecutive disagreeing vision measurements that stop the run
 DISAGREEMENT_RUN = 3
+#: a test signal's following-error limit, in amplitudes (see :func:`sine_test_limit_um`)
+TEST_SIGNAL_FACTOR = 3.0
+
+
+def sine_test_limit_um(s, amplitude_mm: float) -> float:
+    """The following-error limit for a sine test signal of ``amplitude_mm`` on scenario ``s``.
+
+    A frequency-response dwell or an aliasing demonstration drives a sine the loop may not
+    follow on purpose: above the bandwidth the error is of the order of the amplitude by
+    design (|1 - T| up to 1 + |T|).  The limit is raised to 3 amplitudes if it is below, so
+    the test sees that response; it stays off if it was off.
+    """
+    limit = s.controller.following_error_limit_um
+    return max(limit, TEST_SIGNAL_FACTOR * 1000.0 * float(amplitude_mm)) if limit else 0.0
 
 
 @lru_cache(maxsize=8)
@@ -141,6 +160,8 @@ class SafetyMonitor:
         self.max_following_error_m = 0.0
         self.max_disagreement_m = 0.0
         self._disagreeing = 0
+        self._offsets: deque = deque(maxlen=3)     # vision - encoder at the latest captures
+        self._offset = (0.0, 0.0)
         self.reason: str | None = None
         self.detail = ""
 
@@ -152,6 +173,9 @@ class SafetyMonitor:
             return self._stop("non-finite", f"voltage ({ux:g}, {uy:g}) V, feedback ({fx:g}, {fy:g}) m")
         dx, dy = rx - fx, ry - fy
         e2 = dx * dx + dy * dy
+        ox, oy = self._offset
+        px, py = rx - ex - ox, ry - ey - oy
+        e2 = max(e2, px * px + py * py)
         if e2 > self.max_following_error_m ** 2:
             self.max_following_error_m = math.sqrt(e2)
         if self._fe2 and e2 > self._fe2:
@@ -175,6 +199,8 @@ class SafetyMonitor:
             if not math.isfinite(d2):
                 continue
             self.max_disagreement_m = max(self.max_disagreement_m, math.sqrt(d2))
+            self._offsets.append(d)
+            self._offset = tuple(float(v) for v in np.median(np.array(self._offsets), axis=0))
             if self._d2 and d2 > self._d2:
                 self._disagreeing += 1
                 if self._disagreeing >= DISAGREEMENT_RUN:

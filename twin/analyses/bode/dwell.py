@@ -166,15 +166,14 @@ def setup_scenario(base, setup: str, camera: bool = False, delay_ms: float = 100
 def dwell_scenario(s, f_hz: float, amplitude_mm: float = 1.0, **plan):
     """The scenario of one dwell: a sine at f_hz on X, long enough for the plan.
 
-    The following-error limit (:mod:`twin.sim.safety`) is raised to 3x the amplitude if it
-    is below: above the bandwidth a sine dwell asks for errors of the order of its
-    amplitude by design (|1 - T| up to 1 + |T|), and the test must see that response.
+    The following-error limit is raised to 3x the amplitude if it is below
+    (:func:`twin.sim.safety.sine_test_limit_um`): above the bandwidth a sine dwell asks
+    for errors of the order of its amplitude by design.
     """
+    from ...sim.safety import sine_test_limit_um  # noqa: PLC0415
     settle, n = dwell_plan(f_hz, s.control_period_s, **plan)
     duration = settle + n / f_hz
-    limit = s.controller.following_error_limit_um
-    if limit:
-        limit = max(limit, 3000.0 * float(amplitude_mm))
+    limit = sine_test_limit_um(s, amplitude_mm)
     return s.replace(run={"duration_s": duration, "warmup_s": settle},
                      trajectory={"kind": "sine", "frequency_hz": f_hz, "amplitude_mm": float(amplitude_mm),
                                  "axis": "x"},

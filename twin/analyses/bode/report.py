@@ -45,7 +45,8 @@ def format_table(curves: list[BodeCurve], amplitude_mm: float = 1.0, linear: lis
         lines.append(f"    flagged: {c.flagged_text()}")
         if c.bandwidth[1] == "flagged" and any("voltage-limit" in p.flags for p in c.points):
             lines.append(f"    amplitude-limited at {2 * c.amplitude_mm:g} mm p-p: near -3 dB the drive cannot follow "
-                         "this amplitude; the linear bandwidth is the linear reference's (below)")
+                         "this amplitude; the linear bandwidth is "
+                         + ("the linear reference's (below)" if linear else "the linear reference's (twin bode)"))
     if linear:
         lines.append(f"linear reference: the same set-ups on the linear plant (Eq. 5.1), "
                      f"{2 * linear[0].amplitude_mm:g} mm p-p, -3 dB located by extra dwells")
