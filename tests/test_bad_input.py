@@ -109,3 +109,9 @@ def test_a_bad_grid_key_is_reported_as_grid(grid, words, tmp_path, capsys):
 def test_blackouts_must_be_intervals(capsys):
     _refused(["run", "default", "--set", 'sensor.kind="emulated"', "--set", "sensor.blackouts=[[1.0]]"],
              capsys, "[t0_s, t1_s]")
+
+
+def test_a_sweep_case_outside_the_travel_is_refused_before_any_runs(tmp_path, capsys):
+    out = tmp_path / "s"
+    _refused(["sweep", "default", "--grid", "trajectory.center_mm=[0, 0],[49.5, 0]", "--out", str(out)],
+             capsys, "--grid case trajectory.center_mm=[49.5, 0.0]: the reference leaves the soft travel", out)

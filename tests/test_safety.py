@@ -88,12 +88,16 @@ def test_a_vision_loop_running_away_stops_within_the_following_error_limit(runaw
     k = int(round(m["stop_time_s"] / dt))
     true_err = np.linalg.norm(r.reference_m - r.true_m, axis=1)
     assert true_err[k] < 1.1e-3                            # seen by encoder + vision offset, at once
-    # the drives ramp from the last voltage to zero, then stay at zero; the table is held
+    # braked (the voltage opposes the motion), its bound ramped to zero, then zero: held
     ramp = int(round(STOP_RAMP_S / dt))
-    u = np.abs(r.voltage_v[k:, 0])
-    assert u[0] > 0 and np.all(np.diff(u[:ramp]) <= 1e-12) and np.all(u[ramp - 1:] == 0.0)
+    u = r.voltage_v[k:, 0]
+    v = np.diff(r.true_m[k - 1:, 0])
+    assert u[0] * v[0] < 0                                 # braking, not pushing on
+    assert np.all(np.abs(u[:ramp]) <= 10.0 * (1 - np.arange(1, ramp + 1) / ramp) + 1e-12)
+    assert np.all(u[ramp - 1:] == 0.0)
     held = r.true_m[k + ramp + 50:, 0]
     assert np.ptp(held) < 1e-6
+    assert m["until_stop"]["stopping_distance_um"] < 300
     assert r.n == k + ramp + int(round(HOLD_S / dt))
     assert max(m["safety"]["max_abs_position_mm"].values()) < 50.0
     for key in ("rms_planar_error_um", "max_planar_error_um", "rms_axis_error_um", "encoder_believed_rms_error_um"):
@@ -207,3 +211,9 @@ def test_no_traceback_from_a_stopped_run(tmp_path):
     p = subprocess.run([sys.executable, "-m", "twin.cli", "run", "default", *sum((["--set", x] for x in VISION_PI), []),
                         "--out", str(tmp_path / "r")], capture_output=True, text=True)
     assert p.returncode == 1 and "Traceback" not in p.stderr
+
+
+def test_a_feed_the_drive_cannot_follow_stops_instead_of_sitting_at_10_v():
+    """A 10 mm circle at 1 rev/s asks 63 mm/s of a drive that does 35: it sat at 10 V."""
+    r = simulate(load_scenario("default", ['trajectory.kind="circle"', "trajectory.frequency_hz=1"]))
+    assert r.status == "safe-stop" and r.stop_reason == "following-error" and r.stop_time_s < 0.5

@@ -42,6 +42,7 @@ __all__ = [
     "resolve_scenario_path",
     "parse_override",
     "VISION_FAULT_KEYS",
+    "no_vision_faults",
 ]
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
@@ -228,6 +229,12 @@ class Scenario:
                 raise ScenarioError(f"unknown section [{sec}]: allowed {', '.join(SECTIONS)}")
             raw[sec].update(values)
         return _build(raw, self.name, source="replace()")
+
+
+def no_vision_faults() -> dict:
+    """``[sensor]`` keys that switch every vision fault off (for ``Scenario.replace``)."""
+    defaults = SensorConfig()
+    return {k: getattr(defaults, k) for k in VISION_FAULT_KEYS}
 
 
 def list_scenarios() -> list[tuple[str, str]]:

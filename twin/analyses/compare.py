@@ -27,7 +27,7 @@ import numpy as np
 from ..errors import UsageError
 from ..paths import atomic_write_text, check_writable
 from ..progress import cycle_progress
-from ..scenario import PATH_PREDICTIONS, VISION_FAULT_KEYS, SensorConfig, Scenario, load_scenario
+from ..scenario import PATH_PREDICTIONS, Scenario, load_scenario, no_vision_faults
 
 __all__ = ["setup_overrides", "parse_setups", "compare", "format_table", "plot_compare", "DEFAULT_SETUPS",
            "add_arguments", "run_command"]
@@ -39,7 +39,7 @@ DEFAULT_SETUPS = ("encoder-pi", "vision-pi", "smith", "smith+corrector", "modifi
 CONTINUOUS = "@continuous"
 
 #: the sensor keys that switch the vision faults off (the encoder path and @continuous have none)
-NO_FAULTS = {k: getattr(SensorConfig(), k) for k in VISION_FAULT_KEYS}
+NO_FAULTS = no_vision_faults()
 
 
 def parse_setups(text: str | None) -> list[str]:
@@ -146,8 +146,10 @@ def format_table(rows) -> str:
     for n, m in stopped:
         safety = m.get("safety") or {}
         pos = safety.get("max_abs_position_mm") or {}
+        u = m.get("until_stop") or {}
         lines.append(f"{n}: stopped safely at {m['stop_time_s']:.2f} s ({m['stop_reason']}: {safety.get('stop_detail')}); "
-                     f"no tracking figure; the table stayed within |x| <= {pos.get('x', float('nan')):.2f} mm, "
+                     f"no tracking figure; braked to a standstill {_cell(u.get('stopping_distance_um'), 0).strip()} um "
+                     f"further, the table within |x| <= {pos.get('x', float('nan')):.2f} mm, "
                      f"|y| <= {pos.get('y', float('nan')):.2f} mm of the +-{safety.get('travel_limit_mm', float('nan')):g} mm travel")
     return "\n".join(lines)
 

@@ -160,11 +160,19 @@ def build_cases(scenario: str, grid: list[tuple[str, list]], overrides=()) -> li
 
 
 def precheck(cases: list[SweepCase]) -> None:
-    """Assemble one case of each distinct build so errors found there come before any run.
+    """Check every case's reference, and assemble one case of each distinct build, so errors
+    found there come before any run.
 
     Also identifies the MuJoCo drive once, here, rather than in every worker.
     """
     from ..sim.assembly import assemble  # noqa: PLC0415
+    from ..sim.safety import check_scenario  # noqa: PLC0415
+    for c in cases:              # every case's reference inside the travel and the LCD
+        try:
+            check_scenario(c.scenario)
+        except UsageError as exc:
+            where = ", ".join(f"{k}={_toml(v)}" for k, v in c.values.items())
+            raise UsageError(f"--grid case {where}: {exc}") from None
     seen = set()
     for c in cases:
         s = c.scenario

@@ -9,8 +9,9 @@ Every control cycle k (period T)::
     plant.step(u(k))             physics for one period
 
 Every run ends with a status (:attr:`RunResult.status`): ``ok``; ``safe-stop`` when a
-check of :mod:`twin.sim.safety` tripped (the drives are then ramped to zero and the
-table held, and the run ends shortly after, with ``stop_reason`` and ``stop_time_s``);
+check of :mod:`twin.sim.safety` tripped (the table is then braked, the drives ramped to
+zero and the table held, and the run ends shortly after, with ``stop_reason`` and
+``stop_time_s``);
 ``interrupted`` (Ctrl-C), keeping the cycles done so far rather than losing them.
 """
 
@@ -23,7 +24,7 @@ import numpy as np
 from ..scenario import Scenario
 from .assembly import Parts, assemble
 from .result import VIOLATION_STRIDE, RunResult
-from .safety import HOLD_S, STOP_RAMP_S, SafetyMonitor
+from .safety import BRAKE_GAIN_V_PER_M_S, HOLD_S, STOP_LIMIT_V, STOP_RAMP_S, SafetyMonitor
 
 __all__ = ["simulate"]
 
@@ -115,20 +116,27 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
 
 
 def _safe_stop(k_stop, n, dt, plant, true, enc, fb, u_log, carriage, viol) -> int:
-    """Ramp the drives from their last applied voltage to zero, then hold; returns cycles done.
+    """Brake to a standstill, ramp the drives to zero, hold; returns the cycles done.
 
-    The controller and the sensor are out of the loop from ``k_stop`` on: the feedback
-    column holds its last finite value.
+    The controller and the sensor are out of the loop from ``k_stop`` on (the feedback
+    column holds its last value).  A velocity loop on the encoders brakes the table
+    (:data:`~twin.sim.safety.BRAKE_GAIN_V_PER_M_S`), its voltage bound ramped from the
+    drive's limit to zero over :data:`~twin.sim.safety.STOP_RAMP_S`; then zero volts, and
+    the unloaded leadscrew's friction holds the table.  Ramping the last command instead
+    would keep pushing a runaway on for the ramp's length.
     """
-    u_last = u_log[k_stop - 1].copy() if k_stop > 0 else np.zeros(2)
     held = fb[k_stop - 1].copy() if k_stop > 0 else np.full(2, np.nan)
     ramp = max(1, int(round(STOP_RAMP_S / dt)))
     end = min(n, k_stop + ramp + int(round(HOLD_S / dt)))
+    previous = enc[k_stop - 1].copy() if k_stop > 0 else enc[k_stop].copy()
     for j, k in enumerate(range(k_stop, end)):
         if j:
             true[k] = plant.true_position_m()
             enc[k] = plant.encoder_position_m()
-        u = u_last * max(0.0, 1.0 - (j + 1) / ramp)
+        velocity = (enc[k] - previous) / dt
+        previous = enc[k].copy()
+        bound = STOP_LIMIT_V * max(0.0, 1.0 - (j + 1) / ramp)
+        u = np.clip(-BRAKE_GAIN_V_PER_M_S * velocity, -bound, bound)
         fb[k] = held
         u_log[k] = u
         if carriage is not None:

@@ -109,8 +109,10 @@ def compute_metrics(r: RunResult) -> dict:
         k_stop = int(round(r.stop_time_s / dt))
         before = planar_all[: k_stop]
         before = before[r.t_s[: k_stop] >= s.run.warmup_s] if np.any(r.t_s[: k_stop] >= s.run.warmup_s) else before
+        travel = np.linalg.norm(r.true_m[k_stop:] - r.true_m[k_stop], axis=1) if k_stop < r.n else np.zeros(0)
         m["until_stop"] = {"rms_planar_error_um": _rms(before) * 1e6, "max_planar_error_um": _max(before) * 1e6,
-                           "max_planar_error_um_with_stop": _max(planar_all) * 1e6}
+                           "error_at_stop_um": float(planar_all[k_stop]) * 1e6 if k_stop < r.n else None,
+                           "stopping_distance_um": _max(travel) * 1e6}
         for key in TRACKING_FIGURES:
             m[key] = None
     if r.coupling_violation_m is not None and r.n:
@@ -193,7 +195,8 @@ def format_summary(m: dict) -> str:
             + (f" ({safety['stop_detail']})" if safety.get("stop_detail") else "")
             + "; drives ramped to zero, table held",
             "  no tracking figure: the run was stopped (until the stop: RMS "
-            f"{_um(u.get('rms_planar_error_um'), 0)} um, max {_um(u.get('max_planar_error_um'), 0)} um)",
+            f"{_um(u.get('rms_planar_error_um'), 0)} um, max {_um(u.get('max_planar_error_um'), 0)} um; "
+            f"the table stopped {_um(u.get('stopping_distance_um'), 0)} um past where the stop was triggered)",
         ]
     else:
         lines += [

@@ -41,10 +41,14 @@ passes outside is refused with the time and place it leaves and the keys to chan
     target locked, a screw slipping in its coupling).  One wild frame is the outlier
     gate's business, not a reason to stop.
 
-A safe stop ramps the drive voltages linearly to zero over :data:`STOP_RAMP_S` and then
-holds them at zero; an unloaded leadscrew does not backdrive, so its friction holds the
-table.  The run ends :data:`HOLD_S` after the ramp, marked ``safe-stop`` with the reason
-and the time.
+A safe stop, as a CNC's controlled stop (stop category 1): the controller is taken out of
+the loop and a velocity loop on the encoders brakes the table (``u = -K v``,
+:data:`BRAKE_GAIN_V_PER_M_S`), its voltage bound ramped from the drive's 10 V to zero over
+:data:`STOP_RAMP_S`; then the drives stay at zero, and the unloaded leadscrew, which does
+not backdrive, holds the table by its friction.  (Ramping the last command down instead
+would keep pushing a runaway on for the length of the ramp: on ``as-built``'s vision PI
+it doubled the error.)  The run ends :data:`HOLD_S` after the ramp, marked ``safe-stop``
+with the reason and the time.
 """
 
 from __future__ import annotations
@@ -57,13 +61,18 @@ import numpy as np
 
 from ..errors import UsageError
 
-__all__ = ["STOP_REASONS", "STOP_RAMP_S", "HOLD_S", "OVERTRAVEL_M", "DISAGREEMENT_RUN", "TEST_SIGNAL_FACTOR",
+__all__ = ["STOP_REASONS", "STOP_RAMP_S", "STOP_LIMIT_V", "BRAKE_GAIN_V_PER_M_S", "HOLD_S", "OVERTRAVEL_M", "DISAGREEMENT_RUN", "TEST_SIGNAL_FACTOR",
            "check_envelope", "check_scenario", "sine_test_limit_um", "SafetyMonitor"]
 
 STOP_REASONS = ("following-error", "non-finite", "travel-limit", "vision-encoder-disagreement")
 
-#: drives ramped from their last voltage to zero over this time
+#: the braking voltage's bound ramps from STOP_LIMIT_V to zero over this time
 STOP_RAMP_S = 0.05
+#: the drives' voltage limit, where the braking bound starts
+STOP_LIMIT_V = 10.0
+#: braking: volts per m/s of encoder velocity (0.3 V per mm/s: with the drive's 3.4 mm/s/V
+#: and 16 ms time constant the braked velocity decays in about 8 ms, well damped at 2 ms)
+BRAKE_GAIN_V_PER_M_S = 300.0
 #: the table shown held at zero volts for this long before the run ends
 HOLD_S = 0.25
 #: how far past a soft limit the encoder position may go before the stop

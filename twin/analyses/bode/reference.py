@@ -33,9 +33,8 @@ LINEAR_AMPLITUDE_MM = 0.05
 def linear_plant_scenario(base):
     """``base`` on the linear plant: Eq. 5.1, fault-free emulated vision, the predictor's
     model left to ``auto`` (Eq. 5.3 there) and no friction compensation (no friction)."""
-    from ...scenario import VISION_FAULT_KEYS, SensorConfig  # noqa: PLC0415
-    no_faults = {k: getattr(SensorConfig(), k) for k in VISION_FAULT_KEYS}
-    return base.replace(plant={"kind": "transfer-function"}, sensor={"kind": "emulated", **no_faults},
+    from ...scenario import no_vision_faults  # noqa: PLC0415
+    return base.replace(plant={"kind": "transfer-function"}, sensor={"kind": "emulated", **no_vision_faults()},
                         controller={"model": "auto", "model_friction_scale": 1.0, "friction_adaptation": 0.0,
                                     "friction_feedforward": False},
                         machine={"friction_schedule": []})
