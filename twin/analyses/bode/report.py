@@ -54,8 +54,8 @@ def format_table(curves: list[BodeCurve], amplitude_mm: float = 1.0, linear: lis
             bw, how = c.bandwidth
             text = f"  {c.setup}: -3 dB bandwidth {_bw_text(c)}; {c.flagged_text()}"
             if c.setup == "baseline" and freqz_bw_hz and how == "interpolated":
-                text += (f"; PI + Eq. 5.1 closed loop from its transfer function (freqz): {freqz_bw_hz:.3f} Hz, "
-                         f"the dwells {100 * (bw / freqz_bw_hz - 1):+.2f} %")
+                text += (f"; the dwells {bw:.3f} Hz against PI + Eq. 5.1's closed loop from its transfer "
+                         f"function (freqz) {freqz_bw_hz:.3f} Hz: {100 * (bw / freqz_bw_hz - 1):+.3f} %")
             lines.append(text)
     return "\n".join(lines)
 
