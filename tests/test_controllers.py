@@ -215,7 +215,8 @@ def test_smith_beats_pi_on_delayed_vision():
     pi = simulate(tf_case("controller.kind='pi'", "sensor.delay_ms=100"))
     assert pi.status == "safe-stop" and pi.stop_reason == "following-error"
     off = "controller.following_error_limit_um=0"
-    assert rms("controller.kind='smith'", "sensor.delay_ms=100") < 0.5 * rms("controller.kind='pi'", "sensor.delay_ms=100", off)
+    smith = rms("controller.kind='smith'", "sensor.delay_ms=100")
+    assert smith < 0.5 * rms("controller.kind='pi'", "sensor.delay_ms=100", off)
 
 
 def test_error_rises_with_delay_and_delay_hurts_more_than_interval():

@@ -46,8 +46,9 @@ def test_reference_off_the_lcd_is_refused_before_the_camera_starts(tmp_path, cap
                       "--set", "trajectory.center_mm=[40,0]", "--out", str(out)], capsys, out,
                      "leaves the soft travel limits")
     # inside a longer travel, a large target would leave the panel: the LCD check
-    _one_line_exit_2(["run", "default", *camera, "--set", "machine.travel_mm=116", "--set", "sensor.target_radius_px=50",
-                      "--set", 'trajectory.kind="circle"', "--set", "trajectory.radius_mm=50",
+    _one_line_exit_2(["run", "default", *camera, "--set", "machine.travel_mm=116",
+                      "--set", "sensor.target_radius_px=50", "--set", 'trajectory.kind="circle"',
+                      "--set", "trajectory.radius_mm=50",
                       "--set", "trajectory.center_mm=[5,0]", "--out", str(out)], capsys, out, "leaves the LCD at")
 
 
@@ -142,7 +143,8 @@ def test_vision_disagreeing_with_the_encoder_stops_the_run():
     """Every frame 0.6 mm off in a random direction (a camera knocked off its mount): the
     gate keeps all but the first out, and three in a row beyond the limit stop the run."""
     r = simulate(load_scenario("default", VISION_PI + ['controller.kind="smith"', "sensor.outlier_probability=1",
-                                                       "sensor.outlier_um=600", "controller.disagreement_limit_um=300"]))
+                                                       "sensor.outlier_um=600",
+                                                       "controller.disagreement_limit_um=300"]))
     assert r.status == "safe-stop" and r.stop_reason == "vision-encoder-disagreement"
     assert r.stop_time_s == pytest.approx(0.2 + 0.1, abs=0.003)          # the third frame, 100 ms late
 

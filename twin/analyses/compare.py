@@ -203,10 +203,12 @@ def format_table(rows) -> str:
         safety = m.get("safety") or {}
         pos = safety.get("max_abs_position_mm") or {}
         u = m.get("until_stop") or {}
-        lines.append(f"{n}: stopped safely at {m['stop_time_s']:.2f} s ({m['stop_reason']}: {safety.get('stop_detail')}); "
-                     f"no tracking figure; braked to a standstill {_cell(u.get('stopping_distance_um'), 0).strip()} um "
-                     f"further, the table within |x| <= {pos.get('x', float('nan')):.2f} mm, "
-                     f"|y| <= {pos.get('y', float('nan')):.2f} mm of the +-{safety.get('travel_limit_mm', float('nan')):g} mm travel")
+        nan = float("nan")
+        lines.append(f"{n}: stopped safely at {m['stop_time_s']:.2f} s ({m['stop_reason']}: "
+                     f"{safety.get('stop_detail')}); no tracking figure; braked to a standstill "
+                     f"{_cell(u.get('stopping_distance_um'), 0).strip()} um further, the table within "
+                     f"|x| <= {pos.get('x', nan):.2f} mm, |y| <= {pos.get('y', nan):.2f} mm of the "
+                     f"+-{safety.get('travel_limit_mm', nan):g} mm travel")
     return "\n".join(lines)
 
 

@@ -65,7 +65,7 @@ class Sensor:
         self.schedule = schedule
         self.faults = faults if faults is not None and faults.active else None
         self.log: list[tuple] = []
-        self._frames: list[tuple[np.ndarray, bool, np.ndarray]] = []
+        self._frames: list[tuple[np.ndarray, bool, np.ndarray, np.ndarray]] = []   # pos, valid, truth, encoder
         self.frames = 0
         self.lost_frames = 0
         self.lost = 0          # measurements with no valid frame (target lost, blackout)

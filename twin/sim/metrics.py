@@ -264,12 +264,14 @@ def format_summary(m: dict) -> str:
     else:
         lines += [
             f"  status: {st}",
-            f"  true RMS planar error      {_um(m['rms_planar_error_um'])} um   (max {_um(m['max_planar_error_um'], 0)} um)",
+            f"  true RMS planar error      {_um(m['rms_planar_error_um'])} um   "
+            f"(max {_um(m['max_planar_error_um'], 0)} um)",
             f"  true RMS contour error     {_um(m.get('rms_contour_error_um'))} um   "
             f"(max {_um(m.get('max_contour_error_um'), 0)} um, normal to the path)",
             f"  encoder-believed RMS error {_um(m['encoder_believed_rms_error_um'])} um",
         ]
-    lines.append(f"  true - encoder RMS         {_um(m['rms_true_minus_encoder_um'])} um   (what the encoder cannot see)")
+    lines.append(f"  true - encoder RMS         {_um(m['rms_true_minus_encoder_um'])} um   "
+                 "(what the encoder cannot see)")
     frac = m.get("voltage_limited_fraction")
     if frac:
         lines.append(f"  voltage at its limit or held by anti-windup {100 * frac:.1f} % of the cycles after the warm-up"

@@ -61,8 +61,9 @@ import numpy as np
 
 from ..errors import UsageError
 
-__all__ = ["STOP_REASONS", "STOP_RAMP_S", "STOP_LIMIT_V", "BRAKE_GAIN_V_PER_M_S", "HOLD_S", "OVERTRAVEL_M", "DISAGREEMENT_RUN", "TEST_SIGNAL_FACTOR",
-           "check_envelope", "check_scenario", "sine_test_limit_um", "SafetyMonitor"]
+__all__ = ["STOP_REASONS", "STOP_RAMP_S", "STOP_LIMIT_V", "BRAKE_GAIN_V_PER_M_S", "HOLD_S", "OVERTRAVEL_M",
+           "DISAGREEMENT_RUN", "TEST_SIGNAL_FACTOR", "check_envelope", "check_scenario", "sine_test_limit_um",
+           "SafetyMonitor"]
 
 STOP_REASONS = ("following-error", "non-finite", "travel-limit", "vision-encoder-disagreement")
 
@@ -135,8 +136,9 @@ def check_envelope(s, reference: np.ndarray) -> None:
     off = ~lcd.fits(ref)
     if off.any():
         _, where = _where(ref, off, dt)
+        panel_mm = lcd.width * lcd.pitch_m * 1e3
         raise UsageError(f"the reference leaves the LCD at {where}: the whole target (radius "
-                         f"{s.sensor.target_radius_px:g} LCD pixels) must be on the {lcd.width * lcd.pitch_m * 1e3:.1f} mm "
+                         f"{s.sensor.target_radius_px:g} LCD pixels) must be on the {panel_mm:.1f} mm "
                          "panel for the camera to see it; keep the reference nearer the panel's centre or "
                          "use a smaller sensor.target_radius_px")
 
@@ -188,7 +190,7 @@ class SafetyMonitor:
         if e2 > self.max_following_error_m ** 2:
             self.max_following_error_m = math.sqrt(e2)
         if self._fe2 and e2 > self._fe2:
-            return self._stop("following-error", f"{math.sqrt(e2) * 1e6:.0f} um > "
+            return self._stop("following-error", f"{math.sqrt(e2) * 1e6:.1f} um > "
                                                  f"{self.following_limit_m * 1e6:g} um")
         if not (abs(ex) <= self.travel_m and abs(ey) <= self.travel_m):
             return self._stop("travel-limit", f"encoder at ({ex * 1e3:.3f}, {ey * 1e3:.3f}) mm, limit "
