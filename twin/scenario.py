@@ -20,13 +20,15 @@ Examples
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from .errors import ScenarioError
+from .scenario_values import FRICTION_PRESETS, check_value
+from .scenario_text import toml_text
+from .toolpath import check_toolpath_file
 
 __all__ = [
     "Scenario",
@@ -36,6 +38,8 @@ __all__ = [
     "SensorConfig",
     "ControllerConfig",
     "PlantConfig",
+    "DriveConfig",
+    "AxesConfig",
     "SCENARIO_DIR",
     "load_scenario",
     "list_scenarios",
@@ -48,7 +52,6 @@ __all__ = [
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
-FRICTION_PRESETS = ("dry", "light", "medium", "heavy")
 PATH_PREDICTIONS = ("zoh", "foh", "soh", "toh", "interp1", "interp2", "interp3")
 #: the ``[sensor]`` keys that inject vision faults (their defaults mean none)
 VISION_FAULT_KEYS = ("drop_probability", "delay_jitter_ms", "outlier_probability", "outlier_um", "blackouts")
@@ -82,11 +85,12 @@ class RunConfig:
     seed: int = _f(0, 0, 2**32 - 1, "seed of every random stream in the run")
     warmup_s: float = _f(1.0, 0.0, 3600.0, "start-up excluded from the RMS metrics")
     summary: str = field(default="", metadata={"doc": "one line shown by `twin list`"})
+    name: str = field(default="", metadata={"doc": "the scenario's name in outputs (empty: the file's name)"})
 
 
 @dataclass
 class TrajectoryConfig:
-    kind: str = _c("sine", ("sine", "circle", "ramp", "random", "hold"))
+    kind: str = _c("sine", ("sine", "circle", "ramp", "random", "hold", "file"))
     direction: str = _c("ccw", ("ccw", "cw"), "circle: counter-clockwise or clockwise (seen from +z, y up)")
     lead_in_deg: float = _f(0.0, 0.0, 720.0, "circle: arc run before the start point at the bottom of the "
                             "circle (the ISO 230-4 lead-in; the circle passes the bottom after it)")
@@ -98,6 +102,14 @@ class TrajectoryConfig:
                             metadata={"length": 2, "range": (-50.0, 50.0), "doc": "centre [x, y]"})
     bandwidth_hz: float = _f(0.5, 0.01, 50.0, "random: highest frequency present")
     corner_s: float = _f(0.1, 0.0, 10.0, "ramp: rounding of the reversals")
+    path: str = field(default="", metadata={
+        "doc": "file: a CSV (t_s, x_mm, y_mm) or a G-code program (.nc/.ngc/.gcode/.tap: G0-G3, F in mm/min); "
+               "relative to the scenario file, or to the working folder in --set"})
+    rapid_mm_min: float = _f(1500.0, 1.0, 1e6, "file: G0 traverse rate")
+    max_feed_mm_min: float = _f(1500.0, 1.0, 1e6, "file: the axes' feed limit (F above it is clipped)")
+    acceleration_mm_s2: float = _f(200.0, 0.1, 1e6, "file: path acceleration limit (also centripetal on arcs)")
+    junction_deviation_mm: float = _f(0.01, 0.0, 10.0,
+                                      "file: corner blending: how far a corner's arc may cut it (0: exact stop)")
 
 
 @dataclass
@@ -192,6 +204,33 @@ class PlantConfig:
     kind: str = _c("mujoco", ("mujoco", "transfer-function"))
 
 
+@dataclass
+class DriveConfig:
+    """Motor + screw of each axis (both alike: the predictors hold one model for both)."""
+
+    lead_mm: float = _f(2.0, 0.1, 100.0, "screw lead, mm per revolution")
+    torque_constant_nm_per_a: float = _f(0.064, 1e-4, 10.0, "motor torque constant Kt")
+    back_emf_v_s_per_rad: float = _f(-1.0, -1.0, 10.0, "back-EMF constant Ke (-1: equal to Kt, as in SI units)")
+    resistance_ohm: float = _f(4.0, 0.01, 1000.0, "armature resistance (inductance neglected)")
+    rotor_inertia_kg_m2: float = _f(2.5e-5, 1e-8, 1.0, "rotor + screw + coupling inertia")
+    viscous_nm_s_per_rad: float = _f(2.4e-4, 0.0, 1.0, "bearing viscous loss")
+    voltage_limit_v: float = _f(10.0, 0.1, 1000.0, "amplifier output limit (the PI clips at it too)")
+    nut_friction_scale: float = _f(1.0, 0.0, 100.0, "screw/nut Coulomb friction over the machine.friction "
+                                   "preset's (e.g. a preloaded ballscrew nut's drag torque over a greased leadscrew's)")
+
+
+@dataclass
+class AxesConfig:
+    """What moves on each guideway, [x, y]: X carries the whole Y axis as well."""
+
+    carriage_mass_kg: list = field(default_factory=lambda: [2.0, 1.5], metadata={
+        "length": 2, "range": (0.01, 1000.0), "doc": "carriage plate masses [x, y] (the Y stack rides on X)"})
+    guideway_friction_n: list = field(default_factory=lambda: [1.0, 1.0], metadata={
+        "length": 2, "range": (0.0, 1000.0), "doc": "guideway Coulomb friction [x, y]"})
+    guideway_viscous_n_s_per_m: list = field(default_factory=lambda: [2.0, 2.0], metadata={
+        "length": 2, "range": (0.0, 1e5), "doc": "guideway viscous friction [x, y]"})
+
+
 SECTIONS = {
     "run": RunConfig,
     "trajectory": TrajectoryConfig,
@@ -199,6 +238,8 @@ SECTIONS = {
     "sensor": SensorConfig,
     "controller": ControllerConfig,
     "plant": PlantConfig,
+    "drive": DriveConfig,
+    "axes": AxesConfig,
 }
 
 
@@ -213,6 +254,8 @@ class Scenario:
     sensor: SensorConfig = field(default_factory=SensorConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
+    drive: DriveConfig = field(default_factory=DriveConfig)
+    axes: AxesConfig = field(default_factory=AxesConfig)
 
     @property
     def control_period_s(self) -> float:
@@ -241,6 +284,17 @@ class Scenario:
 
     def to_dict(self) -> dict:
         return {k: dataclasses.asdict(getattr(self, k)) for k in SECTIONS}
+
+    def to_toml(self, header: str = "") -> str:
+        """The resolved scenario as TOML, every key (overrides applied), ``header`` as comments.
+
+        ``load_scenario`` of the text gives this scenario back, name included.
+
+        >>> s = load_scenario("default", ["sensor.delay_ms=100"])
+        >>> "delay_ms = 100.0" in s.to_toml()
+        True
+        """
+        return toml_text(self.to_dict(), header)
 
     def replace(self, **sections_overrides: dict) -> "Scenario":
         """A copy with some keys changed: ``s.replace(sensor={"delay_ms": 100})``."""
@@ -326,6 +380,9 @@ def load_scenario(name_or_path: str = "default", overrides: list[str] | tuple = 
             raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
         name, source = path.stem, path.name
     raw = {k: dict(v) if isinstance(v, dict) else v for k, v in raw.items()}
+    if source != "defaults" and isinstance(raw.get("trajectory"), dict) and isinstance(raw["trajectory"].get("path"), str):
+        # a part program named in a scenario file sits beside it (an absolute path stays as it is)
+        raw["trajectory"]["path"] = str(path.parent / raw["trajectory"]["path"]) if raw["trajectory"]["path"] else ""
     for text in overrides:
         section, key, value = parse_override(text)
         if section not in SECTIONS:
@@ -349,106 +406,17 @@ def _build(raw: dict, name: str, source: str) -> Scenario:
             if key not in fields:
                 allowed = ", ".join(fields)
                 raise ScenarioError(f"unknown key {sec}.{key} ({source}); allowed in [{sec}]: {allowed}")
-            kwargs[key] = _check(f"{sec}.{key}", fields[key], value)
+            kwargs[key] = check_value(f"{sec}.{key}", fields[key], value)
         sections[sec] = cls(**kwargs)
-    scenario = Scenario(name=name, **sections)
+    sections["run"].name = sections["run"].name or name      # the name travels with the keys (to_toml)
+    scenario = Scenario(name=sections["run"].name, **sections)
     _check_consistency(scenario)
     return scenario
 
 
-def _type_name(t) -> str:
-    return {float: "a number", int: "an integer", str: "a string", bool: "true or false", list: "a list"}[t]
-
-
-def _check(key: str, f: dataclasses.Field, value):
-    default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-    kind = type(default)
-    meta = f.metadata
-    if kind is bool:
-        if not isinstance(value, bool):
-            raise ScenarioError(f"{key} = {value!r}: expected true or false")
-        return value
-    if kind in (int, float) and not (meta.get("per_axis") and isinstance(value, list)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            expected = "one number (both axes) or [x, y]" if meta.get("per_axis") else _type_name(kind)
-            raise ScenarioError(f"{key} = {value!r}: expected {expected}")
-        if kind is int and isinstance(value, float):
-            if not value.is_integer():
-                raise ScenarioError(f"{key} = {value!r}: expected an integer")
-            value = int(value)
-        value = kind(value)
-        _check_range(key, value, meta.get("range"))
-        return value
-    if kind is float and meta.get("per_axis") and isinstance(value, list):
-        if len(value) != 2 or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
-            raise ScenarioError(f"{key} = {value!r}: expected one number (both axes) or [x, y]")
-        for v in value:
-            _check_range(key, float(v), meta.get("range"))
-        return [float(v) for v in value]
-    if kind is str:
-        if not isinstance(value, str):
-            raise ScenarioError(f"{key} = {value!r}: expected a string")
-        choices = meta.get("choices")
-        if choices and value not in choices:
-            raise ScenarioError(f"{key} = {value!r}: allowed values are {', '.join(map(repr, choices))}")
-        return value
-    if kind is list:
-        if not isinstance(value, list):
-            raise ScenarioError(f"{key} = {value!r}: expected a list")
-        if key == "machine.friction_schedule":
-            return _check_schedule(key, value)
-        if key == "sensor.blackouts":
-            return _check_intervals(key, value)
-        n = meta.get("length")
-        if n is not None and len(value) != n:
-            raise ScenarioError(f"{key} = {value!r}: expected a list of {n} numbers")
-        out = []
-        for v in value:
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise ScenarioError(f"{key} = {value!r}: expected a list of numbers")
-            _check_range(key, float(v), meta.get("range"))
-            out.append(float(v))
-        return out
-    raise AssertionError(f"unhandled field type for {key}")  # pragma: no cover
-
-
-def _check_range(key, value, rng):
-    if isinstance(value, float) and not math.isfinite(value):
-        raise ScenarioError(f"{key} = {value!r}: expected a finite number")
-    if not rng:
-        return
-    lo, hi = rng
-    if (lo is not None and value < lo) or (hi is not None and value > hi):
-        raise ScenarioError(f"{key} = {value!r} is out of range: allowed {lo} to {hi}")
-
-
-def _is_time(v) -> bool:
-    return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v) and v >= 0
-
-
-def _check_schedule(key, value):
-    out = []
-    for item in value:
-        if (not isinstance(item, list) or len(item) != 2 or not _is_time(item[0])
-                or item[1] not in FRICTION_PRESETS):
-            raise ScenarioError(f"{key} = {value!r}: each entry must be [t_s, preset] with t_s a finite time "
-                                f">= 0 and preset one of {', '.join(FRICTION_PRESETS)}")
-        out.append([float(item[0]), item[1]])
-    return sorted(out)
-
-
-def _check_intervals(key, value):
-    out = []
-    for item in value:
-        if not (isinstance(item, list) and len(item) == 2 and _is_time(item[0]) and _is_time(item[1])
-                and item[0] < item[1]):
-            raise ScenarioError(f"{key} = {value!r}: each entry must be [t0_s, t1_s] with 0 <= t0_s < t1_s, "
-                                "finite, e.g. [[5.0, 6.0]]")
-        out.append([float(item[0]), float(item[1])])
-    return sorted(out)
-
-
 def _check_consistency(s: Scenario):
+    if s.trajectory.kind == "file":
+        s.trajectory.path = check_toolpath_file(s.trajectory.path)     # made absolute
     c = s.controller
     linear = c.model in ("eq5.1", "eq5.3", "identified-linear") or (
         c.model == "auto" and s.plant.kind == "transfer-function")

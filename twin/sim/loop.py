@@ -112,6 +112,7 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
         stop_reason=monitor.reason if stop is not None else None,
         stop_time_s=stop * dt if stop is not None else None, voltage_limited=limited[:m],
         estimator_stats=controller.stats(), safety=monitor.summary(),
+        camera_frames=list(getattr(sensor, "frames_for_recording", ())),
     )
 
 

@@ -40,7 +40,14 @@ class RunResult:
     voltage_limited: np.ndarray | None = None   # per cycle: a voltage at its limit or held by anti-windup
     estimator_stats: dict = field(default_factory=dict)   # rejected / reacquired / stale samples
     safety: dict = field(default_factory=dict)            # SafetyMonitor.summary()
+    #: camera runs: (capture cycle, downsampled frame, detected target (u, v) px or None), every few frames
+    camera_frames: list = field(default_factory=list)
 
     @property
     def n(self) -> int:
         return len(self.t_s)
+
+    @property
+    def planar_error_um(self) -> np.ndarray:
+        """|reference - true| at every cycle, um (what ``rms_planar_error_um`` summarises)."""
+        return np.linalg.norm(self.reference_m - self.true_m, axis=1) * 1e6

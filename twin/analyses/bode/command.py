@@ -59,7 +59,8 @@ def run_command(args) -> int:
     check_plan(freqs, base.control_period_s, args.settle_s, args.min_periods, args.max_window_s)
     if max(freqs) * base.control_period_s > 0.25:
         raise UsageError(f"--frequencies: at most {0.25 / base.control_period_s:g} Hz (four control cycles a period)")
-    out = Path(args.out) if args.out else Path("results") / f"bode-{base.name}"
+    from ...sim.provenance import default_output_dir, write_provenance  # noqa: PLC0415
+    out = Path(args.out) if args.out else default_output_dir(base, "bode-")
     _check_out(out)
     plan = {"settle_s": args.settle_s, "min_periods": args.min_periods, "max_window_s": args.max_window_s}
     # every set-up scenario built (validated) and its dwells checked against the travel
@@ -79,6 +80,7 @@ def run_command(args) -> int:
         if linear and "baseline" in setups:
             freqz = freqz_baseline(linear_plant_scenario(base))
     out.mkdir(parents=True, exist_ok=True)
+    write_provenance(out, base, args)
     print(format_table(curves, args.amplitude_mm, linear, freqz_bw))
     write_csv(curves + linear, out / "bode.csv")
     nyq = None
