@@ -15,8 +15,9 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 
 
 def test_run_with_sections_returns_metrics_and_arrays(tmp_path):
+    # a Smith predictor: PI on 40 ms late vision swings off and is stopped safely
     r = twin.run("default", run={"duration_s": 1.0, "warmup_s": 0.2}, sensor={"kind": "emulated", "delay_ms": 40},
-                 out=tmp_path / "o")
+                 controller={"kind": "smith"}, out=tmp_path / "o")
     assert r.scenario.sensor.delay_ms == 40.0 and r.metrics["sensor"] == "emulated"
     assert r.true_m.shape == r.reference_m.shape == (500, 2) and r.planar_error_um.shape == (500,)
     keep = r.t_s >= 0.2

@@ -24,9 +24,10 @@ from twin.sim.recording import CAMERA_ENTITY, entity_slug, write_recording  # no
 from twin.scenario import load_scenario  # noqa: E402
 
 SHORT = ["run.duration_s=2", "run.warmup_s=0.5"]
-# a Smith predictor: PI on this late vision swings to millimetres and is stopped safely
+# PI on this late vision swings to millimetres; the following-error limit is off so the
+# recordings see a run that diverged (a safe stop is tested in test_safety.py)
 VISION = SHORT + ['sensor.kind="emulated"', "sensor.delay_ms=100", "sensor.interval_cycles=50",
-                  'controller.kind="smith"']
+                  "controller.following_error_limit_um=0"]
 
 
 @pytest.fixture(scope="module")
@@ -232,7 +233,8 @@ def test_camera_run_records_its_frames(tmp_path):
     import twin
     from twin.sim.recording.listing import read_listing
     path = tmp_path / "cam.rrd"
-    r = twin.run("default", set=SHORT + ['sensor.kind="camera"', "sensor.interval_cycles=50"], rerun=path)
+    r = twin.run("default", set=SHORT + ['sensor.kind="camera"', "sensor.interval_cycles=50",
+                                         "controller.following_error_limit_um=0"], rerun=path)
     assert len(r.camera_frames) == 4                 # 20 captures, every 5th kept
     listing = read_listing(path)
     image = "/" + CAMERA_ENTITY + "/image"

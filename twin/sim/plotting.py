@@ -9,6 +9,7 @@ more function beside these.
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +20,7 @@ import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .deviation import completed, deviation_path_mm, magnification, moving_axes, outcome  # noqa: E402
+from .deviation import completed, deviation_path_mm, magnification, moving_axes, outcome, peak_error_m  # noqa: E402
 from .result import RunResult  # noqa: E402
 
 __all__ = ["plt", "save_figure", "Drawn", "path_panel", "error_panel", "comparison_error_panels", "plot_run"]
@@ -56,11 +57,14 @@ class Drawn:
         m = self.metrics
         if self.ok:
             return f"{_um(m['rms_planar_error_um'])} um RMS, max {_um(m['max_planar_error_um'])}"
-        return f"{outcome(self.result, self.metrics)} (peak {_um(m['max_planar_error_um'])} um)"
+        # a stopped run's metrics hold no tracking figure: its peak from the run itself
+        return f"{outcome(self.result, self.metrics)} (peak {_um(peak_error_m(self.result) * 1e6)} um)"
 
 
-def _um(x: float) -> str:
+def _um(x: float | None) -> str:
     """Three significant digits, never in exponent form (1230, not 1.23e+03)."""
+    if x is None or not math.isfinite(x):
+        return "-"
     return f"{x:.3g}" if abs(x) < 1000 else f"{x:.0f}"
 
 
