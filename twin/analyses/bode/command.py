@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from ...errors import UsageError
+from ..engine import add_engine_arguments, pool_from_args
 from .curve import bode
 from .dwell import (MAX_WINDOW_S, MIN_PERIODS, SETTLE_S, SETUPS, check_plan, dwell_scenario, parse_frequencies,
                     setup_scenario, snap_frequency)
@@ -30,7 +31,7 @@ def add_arguments(q, scenario_args) -> None:
     q.add_argument("--settle-s", type=float, default=SETTLE_S, help="settling before each dwell's window")
     q.add_argument("--min-periods", type=int, default=MIN_PERIODS, help="periods measured at least")
     q.add_argument("--max-window-s", type=float, default=MAX_WINDOW_S, help="longest measuring window")
-    q.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    add_engine_arguments(q, workers_default=2)
     q.add_argument("--no-linear", action="store_true",
                    help="skip the linear reference (the set-ups on the linear plant, Eq. 5.1, checked by freqz)")
     q.add_argument("--out", metavar="DIR", help="output folder (default results/bode-SCENARIO)")
@@ -54,9 +55,8 @@ def run_command(args) -> int:
     for name in ("delay_ms", "corrector_gain"):
         if not math.isfinite(getattr(args, name)):
             raise UsageError(f"--{name.replace('_', '-')} {getattr(args, name)}: expected a finite number")
-    if args.workers < 1:
-        raise UsageError(f"--workers {args.workers}: at least 1")
     check_plan(freqs, base.control_period_s, args.settle_s, args.min_periods, args.max_window_s)
+    pool = pool_from_args(args)
     if max(freqs) * base.control_period_s > 0.25:
         raise UsageError(f"--frequencies: at most {0.25 / base.control_period_s:g} Hz (four control cycles a period)")
     from ...sim.provenance import default_output_dir, write_provenance  # noqa: PLC0415
@@ -70,13 +70,14 @@ def run_command(args) -> int:
                            args.corrector_gain)
         for f in (min(freqs), max(freqs)):
             check_scenario(dwell_scenario(s, snap_frequency(f, s.control_period_s), args.amplitude_mm, **plan)[0])
+    pool.connect()
     kw = dict(delay_ms=args.delay_ms, interval_cycles=args.interval_cycles, path_prediction=args.path_prediction,
-              corrector_gain=args.corrector_gain, **plan)
-    curves = bode(base, setups, freqs, args.amplitude_mm, args.camera, args.workers, True, refine=True, **kw)
+              corrector_gain=args.corrector_gain, scheduler=pool.address, **plan)
+    curves = bode(base, setups, freqs, args.amplitude_mm, args.camera, pool.workers, True, refine=True, **kw)
     linear, freqz_bw, freqz = [], None, None
     if not args.no_linear and not any(c.interrupted for c in curves):
         from .reference import freqz_baseline, linear_plant_scenario, linear_reference  # noqa: PLC0415
-        linear, freqz_bw = linear_reference(base, setups, freqs, args.workers, True, **kw)
+        linear, freqz_bw = linear_reference(base, setups, freqs, pool.workers, True, **kw)
         if linear and "baseline" in setups:
             freqz = freqz_baseline(linear_plant_scenario(base))
     out.mkdir(parents=True, exist_ok=True)
