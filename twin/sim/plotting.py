@@ -57,8 +57,13 @@ class Drawn:
         m = self.metrics
         if self.ok:
             return f"{_um(m['rms_planar_error_um'])} um RMS, max {_um(m['max_planar_error_um'])}"
-        # a stopped run's metrics hold no tracking figure: its peak from the run itself
-        return f"{outcome(self.result, self.metrics)} (peak {_um(peak_error_m(self.result) * 1e6)} um)"
+        # a stopped run's metrics hold no tracking figure: its peak from the run itself, over
+        # the whole run when it stopped inside the warm-up
+        r = self.result
+        peak = peak_error_m(r)
+        if not math.isfinite(peak) and r.n:
+            peak = float(np.max(np.linalg.norm(r.reference_m - r.true_m, axis=1)))
+        return f"{outcome(r, self.metrics)} (peak {_um(peak * 1e6)} um)"
 
 
 def _um(x: float | None) -> str:
