@@ -95,7 +95,7 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
             done = _safe_stop(stop, n, dt, plant, true, enc, fb, u_log, carriage if has_carriage else None,
                               viol if has_violation else None)
             if progress is not None:
-                progress(n, n)
+                progress(done, done)        # the bar closes where the run stopped
     except KeyboardInterrupt:
         interrupted = True
     finally:
