@@ -14,6 +14,12 @@ set-up's last whole revolution (:mod:`twin.analyses.circular`): every set-up als
 circle the other way round (``--one-direction`` leaves that out, and H with it), and the
 path panel shows the radial deviation in um on a polar ring scale instead of a magnified
 path.  Every table has the contour error (the distance from the path, normal to it).
+
+Every set-up's scenario is built and its reference checked against the travel and the
+LCD before the first runs.  The table gives each run's status: a set-up that was stopped
+safely (:mod:`twin.sim.safety`) shows ``safe-stop``, its time and reason in place of
+tracking figures, which it does not have; the lost and rejected vision measurements are
+counted beside.  ``@continuous`` vision and ``encoder-pi`` are fault-free.
 """
 
 from __future__ import annotations
@@ -27,9 +33,9 @@ import numpy as np
 from ..errors import UsageError
 from ..paths import atomic_write_text, check_writable
 from ..progress import cycle_progress
-from ..scenario import PATH_PREDICTIONS, Scenario, load_scenario
+from ..scenario import PATH_PREDICTIONS, Scenario, load_scenario, no_vision_faults
 
-__all__ = ["setup_overrides", "compare", "format_table", "plot_compare", "DEFAULT_SETUPS",
+__all__ = ["setup_overrides", "parse_setups", "compare", "format_table", "plot_compare", "DEFAULT_SETUPS",
            "add_arguments", "run_command"]
 
 DEFAULT_SETUPS = ("encoder-pi", "vision-pi", "smith", "smith+corrector", "modified-smith/foh+corrector",
@@ -37,6 +43,23 @@ DEFAULT_SETUPS = ("encoder-pi", "vision-pi", "smith", "smith+corrector", "modifi
 
 
 CONTINUOUS = "@continuous"
+
+#: the sensor keys that switch the vision faults off (the encoder path and @continuous have none)
+NO_FAULTS = no_vision_faults()
+
+
+def parse_setups(text: str | None) -> list[str]:
+    """``--controllers A,B,...`` -> the set-up names (default :data:`DEFAULT_SETUPS`); each once."""
+    if text is None:
+        return list(DEFAULT_SETUPS)
+    setups = [c.strip() for c in text.split(",")]
+    if not any(setups) or not all(setups):
+        raise UsageError(f"--controllers {text!r}: give set-up names separated by commas, e.g. "
+                         f"--controllers {','.join(DEFAULT_SETUPS[:3])} (leave it out for the defaults)")
+    twice = sorted({c for c in setups if setups.count(c) > 1})
+    if twice:
+        raise UsageError(f"--controllers: {', '.join(twice)} given twice (each set-up is one row: name it once)")
+    return setups
 
 
 def setup_overrides(name: str, s: Scenario) -> dict:
@@ -46,12 +69,13 @@ def setup_overrides(name: str, s: Scenario) -> dict:
         if base == "encoder-pi":
             raise UsageError(f"'{name}': {CONTINUOUS} is for vision set-ups; encoder-pi is already continuous")
         over = setup_overrides(base, s)
-        over["sensor"] = {"kind": "emulated", "delay_ms": 0.0, "interval_cycles": 1, "averaging": 1}
+        over["sensor"] = {"kind": "emulated", "delay_ms": 0.0, "interval_cycles": 1, "averaging": 1, **NO_FAULTS}
         return over
     vision_kind = s.sensor.kind if s.sensor.kind != "encoder" else "emulated"
     gain = s.controller.corrector_gain or 1.0
     if name == "encoder-pi":
-        return {"sensor": {"kind": "encoder"}, "controller": {"kind": "pi", "path_prediction": "zoh", "corrector_gain": 0.0}}
+        return {"sensor": {"kind": "encoder", **NO_FAULTS},
+                "controller": {"kind": "pi", "path_prediction": "zoh", "corrector_gain": 0.0}}
     if name == "vision-pi":
         return {"sensor": {"kind": vision_kind}, "controller": {"kind": "pi", "path_prediction": "zoh", "corrector_gain": 0.0}}
     corrector = name.endswith("+corrector")
@@ -78,11 +102,17 @@ def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None, both_directions: 
     """
     from ..sim.loop import simulate  # noqa: PLC0415
     from ..sim.metrics import compute_metrics  # noqa: PLC0415
+    from ..sim.safety import check_scenario  # noqa: PLC0415
     from .circular.evaluation import reverse_direction  # noqa: PLC0415
     circle = s.trajectory.kind == "circle"
     runs = [(name, s.replace(**setup_overrides(name, s))) for name in setups]  # validate all first
     reverse = {name: sc.replace(trajectory={"direction": reverse_direction(sc.trajectory.direction)})
                for name, sc in runs} if circle and both_directions else {}
+    for name, sc in runs + list(reverse.items()):
+        try:
+            check_scenario(sc)
+        except UsageError as exc:
+            raise UsageError(f"set-up {name}: {exc}") from None
     total = len(runs) + len(reverse)
     out = []
     for i, (name, sc) in enumerate(runs):
@@ -95,6 +125,8 @@ def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None, both_directions: 
                 back = simulate(reverse[name], progress=progress(label, len(runs) + i, total) if progress else None)
             m["circle"] = _circle_columns(r, back)
         out.append((name, r, m))
+        if r.interrupted or (back is not None and back.interrupted if circle else False):
+            break                      # Ctrl-C: the set-ups done so far, this one marked interrupted
     return out
 
 
@@ -102,6 +134,8 @@ def _circle_columns(r, back) -> dict | None:
     """G / H of a circle run's last revolution, with the reverse run's when there is one;
     None for a run that holds less than one revolution or has left the circle (diverged)."""
     from .circular.evaluation import DIVERGED_SHARE, circle_figures, last_revolution  # noqa: PLC0415
+    if r.status != "ok" or (back is not None and back.status != "ok"):
+        return None                    # a stopped run has no circle to evaluate
     traces = [t for t in (last_revolution(r), last_revolution(back) if back is not None else None) if t is not None]
     radius = r.scenario.trajectory.radius_mm * 1e-3
     if not traces or (back is not None and len(traces) < 2):
@@ -121,37 +155,65 @@ def _g_h(m: dict) -> tuple[float, float]:
     return g, (c["H_um"] if c["H_um"] is not None else float("nan"))
 
 
-def _cell(x: float, width: int) -> str:
-    return f"{x:{width}.2f}" if np.isfinite(x) else "-".rjust(width)
+def _cell(x, width: int) -> str:
+    return f"{x:{width}.2f}" if x is not None and np.isfinite(x) else "-".rjust(width)
+
+
+def _ratio(a, b) -> float:
+    return a / b if a is not None and b else float("nan")
+
+
+def _faults_cell(m: dict) -> str:
+    v = m["vision"]
+    if not v:
+        return "-"
+    return f"{v['lost'] + v['dropped']}/{v['rejected']}"
 
 
 def format_table(rows) -> str:
     """The comparison as text: one row per set-up, ratios to the encoder path and, where
-    the same controller also ran ``@continuous``, to continuous vision."""
+    the same controller also ran ``@continuous``, to continuous vision; the status of each
+    run, and its lost (or dropped) / rejected vision measurements."""
+    from ..sim.metrics import status_text  # noqa: PLC0415
     by_name = {n: m for n, _, m in rows}
     base = by_name.get("encoder-pi")
     circle = any("circle" in m for _, _, m in rows)
     head = (f"{'controller set-up':48s}{'true RMS um':>12s}{'true max um':>12s}{'contour RMS':>12s}"
             f"{'contour max':>12s}{'believed RMS':>13s}{'vision RMS':>11s}{'vs encoder':>11s}{'vs contin.':>11s}"
-            + (f"{'G um':>9s}{'H um':>9s}" if circle else ""))
-    lines = [head, "-" * len(head)]
+            + (f"{'G um':>9s}{'H um':>9s}" if circle else "") + f"{'lost/rej':>10s}  status")
+    lines = [head, "-" * (len(head) + 30)]
     for name, _, m in rows:
-        v = m["vision"]["rms_measurement_error_um"] if m["vision"] else float("nan")
-        ratio = m["rms_planar_error_um"] / base["rms_planar_error_um"] if base else float("nan")
+        v = m["vision"]["rms_measurement_error_um"] if m["vision"] else None
+        ratio = _ratio(m["rms_planar_error_um"], base["rms_planar_error_um"]) if base else float("nan")
         cont = by_name.get(name + CONTINUOUS)
-        vs_cont = m["rms_planar_error_um"] / cont["rms_planar_error_um"] if cont else float("nan")
-        believed = m["encoder_believed_rms_error_um"] if name == "encoder-pi" else float("nan")
+        vs_cont = _ratio(m["rms_planar_error_um"], cont["rms_planar_error_um"]) if cont else float("nan")
+        believed = m["encoder_believed_rms_error_um"] if name == "encoder-pi" else None
         g, h = _g_h(m)
         lines.append(f"{name:48s}{_cell(m['rms_planar_error_um'], 12)}{_cell(m['max_planar_error_um'], 12)}"
                      f"{_cell(m['rms_contour_error_um'], 12)}{_cell(m['max_contour_error_um'], 12)}"
                      f"{_cell(believed, 13)}{_cell(v, 11)}{_cell(ratio, 11)}{_cell(vs_cont, 11)}"
-                     + (f"{_cell(g, 9)}{_cell(h, 9)}" if circle else ""))
+                     + (f"{_cell(g, 9)}{_cell(h, 9)}" if circle else "")
+                     + f"{_faults_cell(m):>10s}  {status_text(m)}")
     lines.append("true = the tool point against the display; believed = what the encoder path thinks its error is; "
                  "contour = distance from the path, normal to it")
     if circle:
         lines.append("G = ISO 230-4 circular deviation of the last revolution (both directions when H is shown), "
                      "H = circular hysteresis between the directions")
+    for n, m in [(n, m) for n, _, m in rows if m.get("status") == "safe-stop"]:
+        safety = m.get("safety") or {}
+        pos = safety.get("max_abs_position_mm") or {}
+        u = m.get("until_stop") or {}
+        nan = float("nan")
+        lines.append(f"{n}: stopped safely at {m['stop_time_s']:.2f} s ({m['stop_reason']}: "
+                     f"{safety.get('stop_detail')}); no tracking figure; braked to a standstill "
+                     f"{_cell(u.get('stopping_distance_um'), 0).strip()} um further, the table within "
+                     f"|x| <= {pos.get('x', nan):.2f} mm, |y| <= {pos.get('y', nan):.2f} mm of the "
+                     f"+-{safety.get('travel_limit_mm', nan):g} mm travel")
     return "\n".join(lines)
+
+
+def _num(v, fmt: str) -> str:
+    return "" if v is None or not np.isfinite(v) else format(v, fmt)
 
 
 def write_csv(rows, path: Path) -> None:
@@ -160,14 +222,18 @@ def write_csv(rows, path: Path) -> None:
         w = csv.writer(f)
         w.writerow(["setup", "controller", "sensor", "rms_planar_error_um", "max_planar_error_um",
                     "encoder_believed_rms_error_um", "vision_rms_measurement_error_um", "real_time_factor",
-                    "rms_contour_error_um", "max_contour_error_um", "G_um", "H_um"])
+                    "rms_contour_error_um", "max_contour_error_um", "G_um", "H_um",
+                    "status", "stop_reason", "stop_time_s", "vision_lost", "vision_dropped", "vision_rejected"])
         for name, _, m in rows:
             g, h = _g_h(m)
-            w.writerow([name, m["controller"], m["sensor"], f"{m['rms_planar_error_um']:.4f}", f"{m['max_planar_error_um']:.4f}",
-                        f"{m['encoder_believed_rms_error_um']:.4f}",
-                        f"{m['vision']['rms_measurement_error_um']:.4f}" if m["vision"] else "",
-                        f"{m['real_time_factor']:.3f}", f"{m['rms_contour_error_um']:.4f}",
-                        f"{m['max_contour_error_um']:.4f}"] + [f"{v:.4f}" if np.isfinite(v) else "" for v in (g, h)])
+            v = m["vision"] or {}
+            w.writerow([name, m["controller"], m["sensor"], _num(m["rms_planar_error_um"], ".4f"),
+                        _num(m["max_planar_error_um"], ".4f"), _num(m["encoder_believed_rms_error_um"], ".4f"),
+                        _num(v.get("rms_measurement_error_um"), ".4f"), _num(m["real_time_factor"], ".3f"),
+                        _num(m["rms_contour_error_um"], ".4f"), _num(m["max_contour_error_um"], ".4f"),
+                        _num(g, ".4f"), _num(h, ".4f"),
+                        m["status"], m["stop_reason"] or "", _num(m["stop_time_s"], ".3f"),
+                        v.get("lost", ""), v.get("dropped", ""), v.get("rejected", "")])
     tmp.replace(path)
 
 
@@ -183,6 +249,10 @@ def _radial_panel(ax, rows) -> list[bool]:
     radius, nominal = t.radius_mm * 1e-3, np.asarray(t.center_mm) * 1e-3
     curves, off, whole = [], [], True
     for name, r, m in rows:
+        if m.get("status") == "safe-stop":       # no circle to draw: named in the legend only
+            off.append(True)
+            curves.append((None, None))
+            continue
         tr = last_revolution(r)
         if tr is None:
             whole = False
@@ -199,7 +269,9 @@ def _radial_panel(ax, rows) -> list[bool]:
     for i, ((name, r, m), (th, dr)) in enumerate(zip(rows, curves)):
         colour = f"C{i % 10}"
         if dr is None:
-            ax.plot([], [], color=colour, lw=1, label=f"{name} (off this chart)")     # a status, not a figure
+            stopped = m.get("status") == "safe-stop"
+            ax.plot([], [], color=colour, lw=1,                                       # a status, not a figure
+                    label=f"{name} (safe stop at {m['stop_time_s']:.2f} s)" if stopped else f"{name} (off this chart)")
             continue
         g = (m.get("circle") or {}).get("G_um", {}).get(r.scenario.trajectory.direction)
         if whole:                      # one revolution: drawn by angle, closed
@@ -272,9 +344,10 @@ def write_setup_scenarios(rows, out: Path, command: str) -> None:
 
 
 def run_command(args) -> int:
+    from ..sim.metrics import json_safe  # noqa: PLC0415
     from ..sim.provenance import command_of, default_output_dir, note_replaced, write_provenance  # noqa: PLC0415
     s = load_scenario(args.scenario, args.set)
-    setups = [c.strip() for c in args.controllers.split(",")] if args.controllers else list(DEFAULT_SETUPS)
+    setups = parse_setups(args.controllers)
     variant = "" if setups == list(DEFAULT_SETUPS) else ",".join(setups)
     out = Path(args.out) if args.out else default_output_dir(s, "compare-", variant)
     check_writable(out, "--out")
@@ -289,7 +362,8 @@ def run_command(args) -> int:
     print(format_table(rows))
     command = command_of(args)
     write_csv(rows, out / "compare.csv")
-    atomic_write_text(out / "compare.json", json.dumps({n: m for n, _, m in rows}, indent=2) + "\n")
+    atomic_write_text(out / "compare.json", json.dumps(json_safe({n: m for n, _, m in rows}), indent=2,
+                                                       allow_nan=False) + "\n")
     factor = plot_compare(rows, out / "compare.png")
     write_provenance(out, s, args)
     write_setup_scenarios(rows, out, command)
@@ -304,4 +378,4 @@ def run_command(args) -> int:
                         metrics=metrics, extra_metrics={n: m for n, _, m in rows}, main_label=name, error_gain=factor)
         print(f"wrote {args.rerun}: every set-up (deviation x{factor:g}), main run {name} with its "
               f"{len(main.camera_frames)} camera frames (open it with: rerun {args.rerun})")
-    return 0
+    return 130 if any(m.get("status") == "interrupted" for _, _, m in rows) else 0

@@ -65,7 +65,7 @@ def parse_grid(specs) -> list[tuple[str, list]]:
         parts = split_values(values)
         if not values.strip() or any(not p for p in parts):
             raise ScenarioError(f"--grid '{spec}': empty value (give V1,V2,... with no empty entries)")
-        vals = [parse_override(f"{key}={p}")[2] for p in parts]
+        vals = [parse_override(f"{key}={p}", flag="--grid")[2] for p in parts]
         section = key.split(".")[0]
         if section not in SECTIONS:
             raise ScenarioError(f"--grid {key}: unknown section [{section}]; allowed: {', '.join(SECTIONS)}")
@@ -125,12 +125,19 @@ def build_cases(scenario: str, grid: list[tuple[str, list]], overrides=()) -> li
 
 
 def precheck(cases: list[SweepCase], flag: str = "--grid") -> None:
-    """Assemble one case of each distinct build so errors found there come before any run.
+    """Check every case's reference (travel, LCD), and assemble one case of each distinct
+    build, so errors found there come before any run.
 
     Also identifies the MuJoCo drive once, here, rather than in every local worker (they
     read it from the cache; a remote cluster's workers identify it once each).
     """
     from ...sim.assembly import assemble  # noqa: PLC0415
+    from ...sim.safety import check_scenario  # noqa: PLC0415
+    for c in cases:              # every case's reference inside the travel and the LCD
+        try:
+            check_scenario(c.scenario)
+        except UsageError as exc:
+            raise UsageError(f"{flag} case {case_where(c.values)}: {exc}") from None
     seen = set()
     for c in cases:
         s = c.scenario
