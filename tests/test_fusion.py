@@ -13,7 +13,7 @@ import pytest
 
 from twin.analyses.compare import compare, setup_overrides
 from twin.analyses.learning import injected_drift_um
-from twin.control import EncoderReading, FeedbackEstimator, HeldMeasurement
+from twin.control import EncoderReading, FeedbackEstimator
 from twin.scenario import axis_pair, load_scenario
 from twin.sim.assembly import assemble
 from twin.sim.loop import simulate
@@ -48,10 +48,11 @@ def table(runs, table_path):
 # -- every run has its encoders --------------------------------------------------------------
 
 class _Spy(FeedbackEstimator):
-    """Records the encoder reading it is handed each cycle, feeds back like the held measurement."""
+    """Records the encoder reading it is handed each cycle and feeds it back (a stable loop
+    whatever the sensor: PI on late vision alone would be stopped safely)."""
 
     def __init__(self):
-        self.inner, self.seen = HeldMeasurement(), []
+        self.inner, self.seen = EncoderReading(), []
 
     def reset(self, position_m):
         self.inner.reset(position_m)
@@ -59,7 +60,7 @@ class _Spy(FeedbackEstimator):
 
     def estimate(self, k, released, encoder_m=None):
         self.seen.append(np.array(encoder_m))
-        return self.inner.estimate(k, released)
+        return self.inner.estimate(k, released, encoder_m)
 
 
 def test_every_controller_gets_the_encoder_reading_of_each_cycle():
@@ -69,6 +70,7 @@ def test_every_controller_gets_the_encoder_reading_of_each_cycle():
     parts = assemble(s)
     spy = parts.controller.estimator = _Spy()
     r = simulate(s, parts=parts)
+    assert r.status == "ok" and len(spy.seen) == r.n
     np.testing.assert_array_equal(np.array(spy.seen), r.encoder_m)
 
 
@@ -101,13 +103,8 @@ def test_fusion_learns_the_lost_motion_and_counts_frames(runs):
     f = m["fusion"]
     assert f["backlash_um"]["x"] == pytest.approx(20.0, abs=1.0)
     assert f["backlash_um"]["y"] == pytest.approx(20.0, abs=1.0)
-    assert f["accepted_frames"] + f["rejected_frames"] + f["lost_frames"] == m["vision"]["measurements"] - _in_flight(r)
-    assert m["vision"]["rejected_frames"] == f["rejected_frames"]
-
-
-def _in_flight(r) -> int:
-    """Measurements captured but not released before the run ended."""
-    return int(np.sum(r.measurements[:, 1] >= r.n))
+    assert f["accepted_frames"] + f["rejected"] + f["lost_frames"] == m["vision"]["measurements"]   # delivered
+    assert m["vision"]["rejected"] == f["rejected"]
 
 
 def test_fusion_hardly_cares_about_the_delay():

@@ -13,9 +13,9 @@ Writes ``DIR/compensation.json`` (apply it with ``--set controller.compensation=
 compensation.json"'``) and ``DIR/calibration.png`` (the measured tool offset against the
 table's), and prints the table beside the errors the scenario injected into the machine.
 
-Vision for the pass: the scenario's sensor if it has vision (its timing; blackouts
-ignored: a calibration is a separate occasion), else the rendered camera at 100 ms /
-50 cycles.
+Vision for the pass: the scenario's sensor if it has vision (its timing; blackouts and
+the other vision faults left out: a calibration is an occasion of its own), else the
+rendered camera at 100 ms / 50 cycles.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import numpy as np
 
 from ..paths import atomic_write_text, check_writable
 from ..progress import cycle_progress
-from ..scenario import Scenario, axis_pair, load_scenario
+from ..scenario import Scenario, axis_pair, load_scenario, no_vision_faults
 
 __all__ = ["calibration_scenario", "calibrate", "injected_delta_m", "add_arguments", "run_command"]
 
@@ -37,7 +37,7 @@ def calibration_scenario(s: Scenario, duration_s: float | None = None) -> Scenar
     from ..sim.metrics import reference_period_s  # noqa: PLC0415
     period = reference_period_s(s)
     duration = float(duration_s or (period if period is not None else s.run.duration_s))
-    sensor = {"blackouts": []}
+    sensor = no_vision_faults()           # a calibration is an occasion of its own: no faults
     if s.sensor.kind == "encoder":
         kind = "camera" if s.plant.kind == "mujoco" else "emulated"
         sensor.update(kind=kind, delay_ms=100.0, interval_cycles=50)

@@ -207,6 +207,7 @@ class FusionController:
         self._play_started = False
         self.lost_frames = 0
         self.rejected_frames = 0
+        self.reacquired_frames = 0
         self.accepted_frames = 0
         self._rejected_in_a_row = 0
         self._tables_from_state()
@@ -274,6 +275,7 @@ class FusionController:
                     continue
                 # frame after frame disagrees: the model is what is wrong (a jump in the
                 # machine, a start in an unknown state), so let the offset re-learn
+                self.reacquired_frames += 1
                 for i, f in enumerate(self.filters):
                     grow = nus[i] ** 2 - ss[i]
                     if grow > 0:
@@ -328,10 +330,16 @@ class FusionController:
         return list(self._backlash)
 
     @property
+    def limited(self) -> bool:
+        """Whether the last voltage sat at its limit or the integrator was held (anti-windup)."""
+        return self.pi.limited
+
     def stats(self) -> dict:
-        """What metrics.json reports: frames taken, rejected by the gate and lost; the
-        lost motion learned (the compensated encoder path takes no frames)."""
+        """What metrics.json reports: frames taken, rejected by the gate (``rejected``, as the
+        other estimators count theirs; ``reacquired``: taken after a run of rejections) and
+        lost; the lost motion and drift learned (the compensated encoder takes no frames)."""
         return {"learns_from_vision": self.learn, "accepted_frames": self.accepted_frames,
-                "rejected_frames": self.rejected_frames, "lost_frames": self.lost_frames,
+                "rejected": self.rejected_frames, "reacquired": self.reacquired_frames, "stale": 0,
+                "lost_frames": self.lost_frames,
                 "backlash_um": {"x": self._backlash[0] * 1e6, "y": self._backlash[1] * 1e6},
                 "drift_rate_nm_s": {"x": self.drift_rate_m_s[0] * 1e9, "y": self.drift_rate_m_s[1] * 1e9}}

@@ -16,9 +16,11 @@ from ..control import EncoderReading, FeedbackController, HeldMeasurement, PILaw
 from ..errors import UsageError
 from ..lti import EQ_5_1
 from ..scenario import Scenario
+from ..sensing.faults import SensorFaults
 from ..sensing.sensors import EmulatedSensor, EncoderSensor, Sensor
 from ..sensing.timing import MeasurementSchedule
 from ..trajectories import Trajectory, make_trajectory
+from .safety import check_envelope
 
 __all__ = ["Parts", "assemble", "lookahead_cycles", "calibration_parts", "load_compensation"]
 
@@ -57,14 +59,13 @@ def build_sensor(s: Scenario, trajectory: Trajectory, plant) -> Sensor:
     if s.sensor.kind == "encoder":
         return EncoderSensor()
     schedule = MeasurementSchedule(s.interval, s.delay_cycles, s.sensor.averaging)
+    # the faults draw from their own stream: the frames' noise is the same with or without them
+    faults = SensorFaults.from_config(s.sensor, s.control_period_s, _rng(s, 3))
     if s.sensor.kind == "emulated":
         noise = None if s.sensor.noise_um < 0 else s.sensor.noise_um * 1e-6
-        sensor = EmulatedSensor(schedule, noise, _rng(s, 1))
-    else:
-        from ..sensing.camera_sensor import CameraSensor  # noqa: PLC0415 - pulls in rendering
-        sensor = CameraSensor.from_scenario(s, schedule, trajectory, plant, _rng(s, 2))
-    sensor.set_blackouts(s.sensor.blackouts, s.control_period_s)
-    return sensor
+        return EmulatedSensor(schedule, noise, _rng(s, 1), faults)
+    from ..sensing.camera_sensor import CameraSensor  # noqa: PLC0415 - pulls in rendering
+    return CameraSensor.from_scenario(s, schedule, trajectory, plant, _rng(s, 2), faults)
 
 
 def build_model(s: Scenario):
@@ -88,7 +89,8 @@ def build_model(s: Scenario):
 
 def build_estimator(s: Scenario, reference: np.ndarray):
     if s.controller.kind == "pi":
-        return HeldMeasurement(), None
+        gate = s.controller.innovation_gate_um * 1e-6 if s.sensor.kind != "encoder" else 0.0
+        return HeldMeasurement(gate, reference), None
     try:
         from ..control.smith import SmithPredictor  # noqa: PLC0415
     except ImportError as exc:  # pragma: no cover - until the predictors land
@@ -149,7 +151,7 @@ def build_fusion(s: Scenario, reference: np.ndarray):
                 if c.reversal_compensation and c.reversal_learning_v_per_mm > 0 else None)
     reversal = ReversalCompensation(plan, gain, tau, coulomb, delay,
                                     5e-6 if c.reversal_compensation else 0.05e-3, learning, c.reversal_compensation)
-    pi = PILaw([c.kc * 1e3 * g for g in c.axis_gain_scale], c.ti_s, dt, limit_v=10.0)
+    pi = PILaw([c.kc * 1e3 * g for g in c.axis_gain_scale], c.ti_s, dt, limit_v=s.drive.voltage_limit_v)
     controller = FusionController(pi, error_map, reversal, reference, dt, prior, vision_sigma_m(s),
                                   c.drift_um_per_sqrt_s * 1e-6, c.gate_sigma, learn_from_vision=live,
                                   horizon_cycles=s.delay_cycles + 2 * s.interval)
@@ -166,8 +168,10 @@ def calibration_parts(s: Scenario) -> Parts:
 
 
 def assemble(s: Scenario) -> Parts:
+    """The parts of a run; a reference outside the travel or the LCD is refused here, first."""
     trajectory = make_trajectory(s.trajectory, seed=s.run.seed)
     reference = trajectory.sample(s.n_cycles, s.control_period_s, lookahead_cycles(s))
+    check_envelope(s, reference)
     plant = build_plant(s)
     sensor = build_sensor(s, trajectory, plant)
     if s.controller.kind == "fusion" or s.controller.compensation:
