@@ -56,6 +56,12 @@ class DiscreteTF:
         """Rest at output y0 (an integrating plant can rest anywhere)."""
         self._u = np.zeros(self.delay + len(self.num) - 1)   # u(k), u(k-1), ...
         self._y = np.full(len(self.den) - 1, float(y0))       # y(k), y(k-1), ...
+        # fixed views for step(), which runs every cycle: slicing anew each call was most of
+        # its cost (the arrays are only ever written in place, so the views stay true)
+        self._u_tail = self._u[self.delay - 1:]
+        self._u_new, self._u_old = self._u[1:], self._u[:-1]
+        self._y_new, self._y_old = self._y[1:], self._y[:-1]
+        self._den_tail = self.den[1:]
 
     @property
     def output(self) -> float:
@@ -73,10 +79,11 @@ class DiscreteTF:
 
     def step(self, u: float) -> float:
         """Feed u(k) and return y(k + 1) = sum b_i u(k+1-d-i) - sum a_j y(k+1-j)."""
-        self._u[1:] = self._u[:-1]
+        self._u_new[:] = self._u_old
         self._u[0] = u
-        y = float(self.num @ self._u[self.delay - 1:] - self.den[1:] @ self._y)
-        self._y[1:] = self._y[:-1]
+        # ndarray.dot: the same products and sums as ``@`` (one BLAS dot), at a third the call cost
+        y = float(self.num.dot(self._u_tail) - self._den_tail.dot(self._y))
+        self._y_new[:] = self._y_old
         self._y[0] = y
         return y
 

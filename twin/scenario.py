@@ -120,6 +120,11 @@ class SensorConfig:
     display_refresh_hz: float = _f(60.0, 1.0, 1000.0, "LCD refresh rate")
     target: str = _c("disc", ("disc", "ring", "cross"), "target shape drawn on the LCD")
     target_radius_px: float = _f(6.0, 1.0, 60.0, "target radius in LCD pixels")
+    roi_px: int = _f(0, 0, 1280, "region of interest: side of the window read out around the expected target, "
+                     "camera pixels (0: the full frame)")
+    render_worker: str = _c("auto", ("auto", "process", "off"),
+                            "where camera frames are rendered and measured: a process beside the loop (auto: "
+                            "with 2+ cores and a delay), or in the loop (off); the same numbers either way")
 
 
 @dataclass

@@ -33,6 +33,8 @@ Examples
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..lti import ArxFit, DiscreteTF
@@ -75,6 +77,9 @@ class CoulombTF(DiscreteTF):
     def reset(self, y0: float = 0.0) -> None:
         super().reset(y0)
         self._dy = np.zeros(max(len(self.den_velocity) - 1, 1))
+        self._dy_head = self._dy[: len(self.den_velocity) - 1]
+        self._dy_new, self._dy_old = self._dy[1:], self._dy[:-1]
+        self._dv_tail = self.den_velocity[1:]
         self._y_now = float(y0)
 
     @property
@@ -82,14 +87,16 @@ class CoulombTF(DiscreteTF):
         return self._y_now
 
     def step(self, u: float) -> float:
-        self._u[1:] = self._u[:-1]
+        self._u_new[:] = self._u_old
         self._u[0] = u
-        free = float(self.num @ self._u[self.delay - 1:] - self.den_velocity[1:] @ self._dy[: len(self.den_velocity) - 1])
+        # fixed views and ndarray.dot (see DiscreteTF.step): the same numbers, a third the cost
+        free = float(self.num.dot(self._u_tail) - self._dv_tail.dot(self._dy_head))
         if abs(free) <= self._friction:
             dy = 0.0
         else:
-            dy = free - np.copysign(self._friction, free)
-        self._dy[1:] = self._dy[:-1]
+            dy = free - math.copysign(self._friction, free)
+        if len(self._dy) > 1:
+            self._dy_new[:] = self._dy_old
         self._dy[0] = dy
         self._y_now += dy
         return self._y_now

@@ -84,29 +84,36 @@ def lagrange_weights(t_nodes, t_eval: float) -> np.ndarray:
     >>> round(float(lagrange_weights([0, 50, 100, 150], 200).sum()), 12)
     1.0
     """
-    t = np.asarray(t_nodes, dtype=float)
-    n = t.size
+    # plain Python floats: the Smith predictor asks every control cycle, for 2-5 nodes,
+    # where numpy's per-call overhead was most of the cost; the operations and their order
+    # are those of the array form (products left to right), so the weights are the same
+    t = np.asarray(t_nodes, dtype=float).ravel().tolist() if isinstance(t_nodes, np.ndarray) else [
+        float(v) for v in t_nodes]
+    n = len(t)
     if n == 0:
         raise ValueError("no nodes")
     if n == 1:
         return np.ones(1)
     # normalise: latest node at 0, unit = mean spacing
-    origin = t.max()
-    scale = (t.max() - t.min()) / (n - 1)
+    origin = max(t)
+    scale = (origin - min(t)) / (n - 1)
     if scale <= 0:
         raise ValueError("nodes must be distinct")
-    x = (t - origin) / scale
+    x = [(v - origin) / scale for v in t]
     xe = (float(t_eval) - origin) / scale
-    diff = x[:, None] - x[None, :]
-    np.fill_diagonal(diff, 1.0)
-    if np.any(diff == 0.0):
-        raise ValueError("nodes must be distinct")
-    num = xe - x
-    w = np.empty(n)
-    for i in range(n):
-        others = np.delete(num, i)
-        w[i] = np.prod(others) / np.prod(diff[i, np.arange(n) != i])
-    return w
+    w = []
+    for i, xi in enumerate(x):
+        num = den = None
+        for j, xj in enumerate(x):
+            if j == i:
+                continue
+            d = xi - xj
+            if d == 0.0:
+                raise ValueError("nodes must be distinct")
+            num = xe - xj if num is None else num * (xe - xj)
+            den = d if den is None else den * d
+        w.append(num / den)
+    return np.array(w)
 
 
 def extrapolate(t_nodes, y_nodes, t_eval: float) -> np.ndarray:

@@ -173,12 +173,14 @@ class SmithPredictor(FeedbackEstimator):
             if self.adaptation > 0:
                 m.coulomb_v = self.model.coulomb_v      # every run starts from the identified friction
         self._previous_sample = None                    # (capture cycle, residual) for the adaptation
+        self._live = False                              # streams handed out: no kept nodes
         self._ym_hist = np.full((1024, self.n_axes), np.nan)
         keep = max(self.n_samples, 1)
         self._t = deque(maxlen=keep)          # node times (cycles)
         self._plant = deque(maxlen=keep)      # PA's stream: measured positions, mm
         self._model = deque(maxlen=keep)      # PM's stream: model outputs at capture, mm
         self._latest_release = None
+        self._nodes = None                    # the polynomial's nodes and values, kept between samples
         self.residual_mm = np.zeros(self.n_axes)          # em^(k)
         self.predicted_plant_mm = np.full(self.n_axes, np.nan)   # PA(k)
         self.predicted_model_mm = np.full(self.n_axes, np.nan)   # PM(k)
@@ -194,9 +196,11 @@ class SmithPredictor(FeedbackEstimator):
         return (ym + self.residual_mm) * 1e-3
 
     def after_control(self, k: int, voltage_v) -> None:
-        um = np.asarray(voltage_v, dtype=float) + self.kp2 * self.residual_mm
-        for m, u in zip(self.models, um):
-            m.step(float(u))
+        # per axis on Python floats: u + Kp2 em^, the same two roundings as the array form
+        kp2 = self.kp2
+        volts = voltage_v.tolist() if isinstance(voltage_v, np.ndarray) else [float(v) for v in voltage_v]
+        for m, u, e in zip(self.models, volts, self.residual_mm.tolist()):
+            m.step(u + kp2 * e)
 
     # -- state, for linear analyses (twin stability) ----------------------------------
 
@@ -205,11 +209,16 @@ class SmithPredictor(FeedbackEstimator):
         captured then will be paired with it."""
         if cycle < 0:
             raise IndexError(f"cycle {cycle}: the model's history starts at cycle 0")
+        self._live = True
         return self._ym_hist[cycle]
 
     @property
     def sample_streams(self) -> tuple[deque, deque]:
-        """PA's and PM's samples (plant and model positions at capture, mm), live, oldest first."""
+        """PA's and PM's samples (plant and model positions at capture, mm), live, oldest first.
+
+        Whoever holds them may change them: from then on the polynomial's nodes are
+        rebuilt every cycle instead of kept between samples."""
+        self._live = True
         return self._plant, self._model
 
     # -- internals ---------------------------------------------------------------------
@@ -234,6 +243,7 @@ class SmithPredictor(FeedbackEstimator):
         self._t.append(t)
         self._plant.append(y_c[: self.n_axes])
         self._model.append(ym_c)
+        self._nodes = None
         self._latest_release = int(meas.release_cycle)
         if self.adaptation > 0:
             self._adapt_friction(c, y_c[: self.n_axes] - ym_c)
@@ -264,37 +274,45 @@ class SmithPredictor(FeedbackEstimator):
             self.predicted_plant_mm = self._plant[-1]
             self.predicted_model_mm = self._model[-1]
             return self._plant[-1] - self._model[-1]
-        t = np.array(self._t, dtype=float)
-        plant = np.array(self._plant)
-        model = np.array(self._model)
+        if self._nodes is None or self._live:
+            self._nodes = self._build_nodes()
+        nodes, plant, model, t_f, r_f = self._nodes
         if self.interpolating:
-            t_f = self._latest_release + self.horizon
-            last = len(self.reference_mm) - 1
-            r_f = self.reference_mm[min(t_f, last), : self.n_axes]
             if self.anchor == "reference":
                 # PA: the plant is on the reference at t+P.  PM: the model moves as the
                 # reference does from now to t+P.  (r(t+P) for both would drive the
                 # residual to zero at t+P and throw away the model drift it must carry.)
-                r_k = self.reference_mm[min(k, last), : self.n_axes]
-                p_f = r_f
-                m_f = self.model_output_mm + (r_f - r_k)
-            else:
-                # each stream stays as far off the reference as at its latest capture
-                r_c = self.reference_mm[min(int(t[-1]), last), : self.n_axes]
-                p_f = r_f - (r_c - plant[-1])
-                m_f = r_f - (r_c - model[-1])
-            nodes = np.append(t, float(t_f))
-            plant = np.vstack([plant, p_f])
-            model = np.vstack([model, m_f])
+                r_k = self.reference_mm[min(k, len(self.reference_mm) - 1), : self.n_axes]
+                model[-1] = self.model_output_mm + (r_f - r_k)
             t_eval = min(float(k), float(t_f))
         else:
-            nodes = t
             # never run a prediction more than one interval past its data (lost frames)
-            t_eval = min(float(k), t[-1] + self.interval)
+            t_eval = min(float(k), nodes[-1] + self.interval)
         w = lagrange_weights(nodes, t_eval)
         self.predicted_plant_mm = w @ plant       # PA(z)
         self.predicted_model_mm = w @ model       # PM(z)
         return self.predicted_plant_mm - self.predicted_model_mm
+
+    def _build_nodes(self):
+        """(node times, PA's values, PM's values, t+P, r(t+P)) of the current samples: they
+        change only when a sample arrives (PM's future point on the reference anchor
+        excepted, which :meth:`_predict_residual` writes every cycle)."""
+        t = [float(c) for c in self._t]
+        plant = np.array(self._plant)
+        model = np.array(self._model)
+        if not self.interpolating:
+            return t, plant, model, None, None
+        t_f = self._latest_release + self.horizon
+        last = len(self.reference_mm) - 1
+        r_f = self.reference_mm[min(t_f, last), : self.n_axes]
+        if self.anchor == "reference":
+            p_f = m_f = r_f                          # PM's row is rewritten every cycle
+        else:
+            # each stream stays as far off the reference as at its latest capture
+            r_c = self.reference_mm[min(int(t[-1]), last), : self.n_axes]
+            p_f = r_f - (r_c - plant[-1])
+            m_f = r_f - (r_c - model[-1])
+        return t + [float(t_f)], np.vstack([plant, p_f]), np.vstack([model, m_f]), t_f, r_f
 
     @property
     def label(self) -> str:

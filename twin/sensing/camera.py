@@ -15,6 +15,16 @@ monochrome industrial camera would deliver:
    Gaussian (Poisson is Gaussian to within 1 % above ~20 e-; one draw is half the cost),
    then quantised to 8 bits with clipping.
 
+Readout: the frame is rendered through the camera's own GL context into a buffer kept from
+frame to frame, turned grey and flipped to image rows (the same pixels as
+``mujoco.Renderer.render()``, without its copies).  With a **region of interest**
+(``roi_px``, as industrial cameras read out a window) only a ``roi_px`` square of the sensor
+is rendered: a second context whose offscreen buffer is the window's size renders the full
+sensor's viewport shifted so the window falls on the buffer, so the projection, the pixel
+pitch and the pixels are those of the full frame (a test compares them) while the
+rasteriser only works on the window.  The noise is drawn for the window's pixels only, with
+the same statistics.
+
 Offscreen back-ends: ``MUJOCO_GL=egl`` (the default when unset) or ``MUJOCO_GL=osmesa``.
 A missing or broken back-end raises :class:`~twin.errors.BackendError` with one line
 naming the apt packages.
@@ -25,6 +35,7 @@ the optical axis passes through ``principal_px = ((W - 1) / 2, (H - 1) / 2)``.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 
@@ -98,6 +109,58 @@ def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Rend
     return renderer
 
 
+@contextlib.contextmanager
+def _offscreen_size(model: mujoco.MjModel, width: int, height: int):
+    """The model's offscreen buffer size set to ``width x height`` while a context is made."""
+    g = model.vis.global_
+    saved = g.offwidth, g.offheight
+    g.offwidth, g.offheight = int(width), int(height)
+    try:
+        yield
+    finally:
+        g.offwidth, g.offheight = saved
+
+
+class _Readout:
+    """One GL context that renders a window of the sensor (at most its buffer's size)."""
+
+    def __init__(self, model: mujoco.MjModel, width: int, height: int, sensor_size: tuple[int, int]):
+        self.width, self.height = int(width), int(height)
+        self.sensor_w, self.sensor_h = sensor_size
+        if (self.width, self.height) == sensor_size:
+            self.renderer = make_renderer(model, self.height, self.width)
+        else:
+            # a buffer the window's size: the rasteriser works on nothing outside it
+            with _offscreen_size(model, self.width, self.height):
+                self.renderer = make_renderer(model, self.height, self.width)
+        self._rgb = {}
+
+    @property
+    def context(self) -> mujoco.MjrContext:
+        """Its MjrContext, made current (a texture upload goes to the current context)."""
+        self.renderer._gl_context.make_current()
+        return self.renderer._mjr_context
+
+    def grey(self, data: mujoco.MjData, cam_id: int, x0: int, y0: int, w: int, h: int) -> np.ndarray:
+        """uint8 (h, w): sensor pixels x0:x0+w, y0:y0+h (rows down) of the full sensor's view."""
+        r = self.renderer
+        r.update_scene(data, camera=cam_id)
+        ctx = self.context
+        # GL's rows run up: the window's bottom edge sits at sensor_h - (y0 + h)
+        mujoco.mjr_render(mujoco.MjrRect(-x0, -(self.sensor_h - y0 - h), self.sensor_w, self.sensor_h), r.scene, ctx)
+        rgb = self._rgb.get((h, w))
+        if rgb is None:
+            rgb = self._rgb[(h, w)] = np.empty((h, w, 3), np.uint8)
+        mujoco.mjr_readPixels(rgb, None, mujoco.MjrRect(0, 0, w, h), ctx)
+        # grey first, then flip: a third of the bytes to move, the same pixels
+        return cv2.flip(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), 0)
+
+    def close(self) -> None:
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
+
+
 class TableCamera:
     """The camera on the table: rendering plus optics and sensor effects.
 
@@ -123,13 +186,16 @@ class TableCamera:
         Radial distortion coefficient (0: an ideal pinhole).
     rng : numpy.random.Generator
         The noise stream.
+    roi_px : int
+        Side of the region-of-interest window read out (0: the full frame); see
+        :meth:`window_at`.
     """
 
     def __init__(self, model: mujoco.MjModel, width: int = 640, height: int = 480,
                  camera: str = "table_camera", read_noise_dn: float = 2.0, shot_noise: bool = True,
                  full_well_e: float = 1e4, exposure_s: float = 1e-3, blur_subframes: int = 1,
                  defocus_px: float = 0.0, distortion_k1: float = 0.0,
-                 rng: np.random.Generator | None = None):
+                 rng: np.random.Generator | None = None, roi_px: int = 0):
         self.model = model
         self.width, self.height = int(width), int(height)
         self.cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
@@ -148,19 +214,45 @@ class TableCamera:
         self.focal_px = 0.5 * self.height / math.tan(0.5 * fovy)
         self.principal_px = np.array([(self.width - 1) / 2.0, (self.height - 1) / 2.0])
         self._maps = self._distortion_maps() if self.distortion_k1 else None
-        self.renderer = make_renderer(model, self.height, self.width)
+        self.full_window = (0, 0, self.width, self.height)
+        self._full = _Readout(model, self.width, self.height, (self.width, self.height))
+        self.renderer = self._full.renderer
+        # what a window must render around itself so blur and distortion see real pixels
+        shift = 0.0 if self._maps is None else float(np.max(np.hypot(
+            self._maps[0] - np.arange(self.width), self._maps[1] - np.arange(self.height)[:, None])))
+        self._pad = int(math.ceil(shift + 4.0 * self.defocus_px)) + (2 if shift or self.defocus_px else 0)
+        roi = int(roi_px)
+        self.roi_size = None if roi <= 0 or (roi >= self.width and roi >= self.height) else (
+            min(roi, self.width), min(roi, self.height))
+        self._roi = None
+        if self.roi_size is not None:
+            w, h = self.roi_size
+            self._roi = _Readout(model, min(w + 2 * self._pad, self.width), min(h + 2 * self._pad, self.height),
+                                 (self.width, self.height))
+        self._noise = {}
+        self._shot_lut = None
         self.renders = 0
 
     # -- plumbing -----------------------------------------------------------------------
     @property
     def context(self) -> mujoco.MjrContext:
-        """The renderer's GL context (the Python Renderer has no public texture upload)."""
-        return self.renderer._mjr_context
+        """The full frame's GL context, made current (the Python Renderer has no public
+        texture upload; an upload goes to the current context)."""
+        return self._full.context
+
+    def context_for(self, window=None) -> mujoco.MjrContext:
+        """The GL context, made current, that renders ``window`` (None: the full frame)."""
+        return self._readout(window).context
+
+    def _readout(self, window) -> _Readout:
+        return self._full if window is None or tuple(window) == self.full_window or self._roi is None else self._roi
 
     def close(self) -> None:
-        if self.renderer is not None:
-            self.renderer.close()
-            self.renderer = None
+        for r in (self._roi, self._full):
+            if r is not None:
+                r.close()
+        self._roi = None
+        self.renderer = None
 
     def __del__(self):  # pragma: no cover - interpreter shutdown order is not ours
         try:
@@ -182,10 +274,56 @@ class TableCamera:
         self.renders += 1
         return self.renderer.render()
 
-    def _grey(self, data) -> np.ndarray:
-        return cv2.cvtColor(self.render_rgb(data), cv2.COLOR_RGB2GRAY)
+    def window_at(self, uv) -> tuple[int, int, int, int]:
+        """The region of interest ``(x0, y0, w, h)`` centred on pixel ``uv`` (column, row),
+        kept on the sensor; its origin on the detector's 4-pixel coarse grid.  The full
+        frame when the camera has no region of interest."""
+        if self.roi_size is None:
+            return self.full_window
+        w, h = self.roi_size
+        x0 = int(round((float(uv[0]) - 0.5 * (w - 1)) / 4.0)) * 4
+        y0 = int(round((float(uv[1]) - 0.5 * (h - 1)) / 4.0)) * 4
+        return (min(max(x0, 0), self.width - w), min(max(y0, 0), self.height - h), w, h)
 
-    def irradiance(self, data: mujoco.MjData, velocity_m_s=None) -> np.ndarray:
+    def _raw(self, data: mujoco.MjData, velocity_m_s=None, window=None) -> np.ndarray:
+        """The noise-free picture of ``window``: the uint8 render itself when there are no
+        optics, else float32 after blur, defocus and distortion."""
+        x0, y0, w, h = window or self.full_window
+        readout = self._readout(window)
+        # the rendered area: the window, widened for blur and distortion, on the sensor
+        rx0, ry0 = max(x0 - self._pad, 0), max(y0 - self._pad, 0)
+        rw, rh = min(x0 + w + self._pad, self.width) - rx0, min(y0 + h + self._pad, self.height) - ry0
+        n = self.blur_subframes
+        if n == 1 or velocity_m_s is None or self.exposure_s <= 0:
+            self.renders += 1
+            img = readout.grey(data, self.cam_id, rx0, ry0, rw, rh)
+        else:
+            v = np.zeros(3)
+            v[: len(velocity_m_s)] = velocity_m_s
+            home = data.cam_xpos[self.cam_id].copy()
+            acc = np.zeros((rh, rw), np.float32)
+            try:
+                for i in range(n):
+                    tau = ((i + 0.5) / n - 0.5) * self.exposure_s
+                    data.cam_xpos[self.cam_id] = home + v * tau
+                    self.renders += 1
+                    acc += readout.grey(data, self.cam_id, rx0, ry0, rw, rh)
+            finally:
+                data.cam_xpos[self.cam_id] = home
+            img = acc / n
+        if self.defocus_px > 0:
+            img = cv2.GaussianBlur(img.astype(np.float32, copy=False), (0, 0), self.defocus_px)
+        if self._maps is not None:
+            mx, my = self._maps
+            if (rx0, ry0, rw, rh) != self.full_window:
+                mx, my = mx[y0:y0 + h, x0:x0 + w] - np.float32(rx0), my[y0:y0 + h, x0:x0 + w] - np.float32(ry0)
+            img = cv2.remap(img.astype(np.float32, copy=False), mx, my, cv2.INTER_LINEAR,
+                            borderMode=cv2.BORDER_CONSTANT)
+        elif (rx0, ry0, rw, rh) != (x0, y0, w, h):
+            img = img[y0 - ry0: y0 - ry0 + h, x0 - rx0: x0 - rx0 + w]
+        return img
+
+    def irradiance(self, data: mujoco.MjData, velocity_m_s=None, window=None) -> np.ndarray:
         """The noise-free image (float32 grey levels) after blur, defocus and distortion.
 
         Parameters
@@ -195,51 +333,54 @@ class TableCamera:
         velocity_m_s : array_like, optional
             The camera's world velocity; with ``blur_subframes > 1`` the exposure is
             sampled along it.
+        window : tuple, optional
+            ``(x0, y0, w, h)`` of a region of interest (:meth:`window_at`); None: the full frame.
         """
-        n = self.blur_subframes
-        if n == 1 or velocity_m_s is None or self.exposure_s <= 0:
-            img = self._grey(data).astype(np.float32)
-        else:
-            v = np.zeros(3)
-            v[: len(velocity_m_s)] = velocity_m_s
-            home = data.cam_xpos[self.cam_id].copy()
-            acc = np.zeros((self.height, self.width), np.float32)
-            try:
-                for i in range(n):
-                    tau = ((i + 0.5) / n - 0.5) * self.exposure_s
-                    data.cam_xpos[self.cam_id] = home + v * tau
-                    acc += self._grey(data)
-            finally:
-                data.cam_xpos[self.cam_id] = home
-            img = acc / n
-        if self.defocus_px > 0:
-            img = cv2.GaussianBlur(img, (0, 0), self.defocus_px)
-        if self._maps is not None:
-            img = cv2.remap(img, self._maps[0], self._maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-        return img
+        return self._raw(data, velocity_m_s, window).astype(np.float32)
 
     def expose(self, irradiance: np.ndarray) -> np.ndarray:
         """Sensor noise and 8-bit quantisation of a noise-free image."""
-        img = np.array(irradiance, dtype=np.float32)          # a copy: the input is kept
+        return self._expose(np.array(irradiance, dtype=np.float32))     # a copy: the input is kept
+
+    def _buffer(self, shape) -> np.ndarray:
+        buf = self._noise.get(shape)
+        if buf is None:
+            buf = self._noise[shape] = np.empty(shape, np.float32)
+        return buf
+
+    def _expose(self, img: np.ndarray) -> np.ndarray:
+        """:meth:`expose` of a float32 image (overwritten) or of the uint8 render itself."""
         if self.read_noise_dn > 0 or self.shot_noise:
             # OpenCV's generator is ~5x faster than numpy's for a full frame; it is
             # re-seeded from our stream every frame, so runs stay reproducible
             cv2.setRNGSeed(int(self.rng.integers(2**31 - 1)))
-            noise = np.empty_like(img)
+            noise = self._buffer(img.shape)
             cv2.randn(noise, 0.0, 1.0)
-            if self.shot_noise:
-                sigma = cv2.sqrt(img * np.float32(255.0 / self.full_well_e) + np.float32(self.read_noise_dn ** 2))
-                noise *= sigma
+            if self.shot_noise and img.dtype == np.uint8:
+                # 256 grey levels, 256 sigmas: the same float32 operations on a table
+                noise *= self._sigma_table()[img]
+            elif self.shot_noise:
+                noise *= cv2.sqrt(img * np.float32(255.0 / self.full_well_e) + np.float32(self.read_noise_dn ** 2))
             else:
                 noise *= np.float32(self.read_noise_dn)
-            img += noise
+            noise += img                                      # level + noise (the sum commutes)
+            img = noise
+        elif img.dtype == np.uint8:
+            return img.copy()
         np.clip(img, 0.0, 255.0, out=img)
         img += 0.5                                            # round half up, then truncate
         return img.astype(np.uint8)
 
-    def capture(self, data: mujoco.MjData, velocity_m_s=None) -> np.ndarray:
-        """One camera frame: uint8, height x width."""
-        return self.expose(self.irradiance(data, velocity_m_s))
+    def _sigma_table(self) -> np.ndarray:
+        if self._shot_lut is None:
+            levels = np.arange(256, dtype=np.float32)
+            self._shot_lut = cv2.sqrt(levels * np.float32(255.0 / self.full_well_e)
+                                      + np.float32(self.read_noise_dn ** 2)).reshape(256)
+        return self._shot_lut
+
+    def capture(self, data: mujoco.MjData, velocity_m_s=None, window=None) -> np.ndarray:
+        """One camera frame: uint8, height x width (or the window's h x w)."""
+        return self._expose(self._raw(data, velocity_m_s, window))
 
     def field_of_view_m(self, distance_m: float) -> np.ndarray:
         """Width and height of the field seen at a distance (ideal pinhole)."""

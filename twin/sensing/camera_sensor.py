@@ -12,6 +12,18 @@ One frame of :class:`CameraSensor`, at control cycle k (time t = k T):
 The timing (interval, delay, averaging, capture stamps) is the shared
 :class:`~twin.sensing.timing.MeasurementSchedule` of :class:`~twin.sensing.sensors.Sensor`.
 
+**Where a frame is measured** (``sensor.render_worker``): in the loop, or beside it in a
+:class:`~twin.sensing.frame_worker.FrameWorker` process fed the pose of each capture cycle
+and read back in capture order by the release cycle, so the loop only waits when the
+render is slower than the delay (:attr:`CameraSensor.wait_s`).  Both give the same
+measurements to the bit.
+
+**Region of interest** (``sensor.roi_px``): only a window of the sensor around where the
+target is expected is rendered, noised and searched.  The expectation is the shown target
+seen from where the encoders put the tool (good to microns, against the window's ~1 mm of
+room); the window keeps the full frame's pixel pitch, calibration and noise, and is kept on
+the sensor, so a target the full frame would lose is lost here too.
+
 For a recorder: :attr:`CameraSensor.last_frame` (a downsampled uint8 frame),
 :attr:`CameraSensor.last_detection` ((u, v) in that downsampled frame's pixels, or None),
 :attr:`CameraSensor.last_shown_m`, and :attr:`CameraSensor.frames_for_recording`, a bounded
@@ -21,24 +33,32 @@ list of ``(capture_cycle, small_image, detection_or_None)`` kept every
 
 from __future__ import annotations
 
+import dataclasses
+import math
+import weakref
 from collections import deque
 
 import cv2
 import mujoco
 import numpy as np
 
+from ..errors import UsageError
 from .calibration import Calibration, get_calibration
 from .camera import TableCamera
 from .display import LCDDisplay
+from .frame_worker import FrameWorker, usable_cores
 from .sensors import Sensor
 from .timing import MeasurementSchedule
-from .vision import TargetDetector
+from .vision import COARSE_SCALE, TargetDetector
 
-__all__ = ["CameraSensor", "build_camera_parts"]
+__all__ = ["CameraSensor", "build_camera_parts", "RENDER_WORKERS"]
+
+#: where frames are measured: ``auto`` = beside the loop when it can help (2+ cores, a delay)
+RENDER_WORKERS = ("auto", "process", "off")
 
 
 def build_camera_parts(model: mujoco.MjModel, sensor_cfg, rng: np.random.Generator | None = None,
-                       method: str = "moments"):
+                       method: str = "moments", calibration: Calibration | None = None):
     """(display, camera, detector, calibration) for a model and a ``[sensor]`` config.
 
     Parameters
@@ -49,26 +69,52 @@ def build_camera_parts(model: mujoco.MjModel, sensor_cfg, rng: np.random.Generat
         The camera's noise stream.
     method : str
         Vision method (see :mod:`twin.sensing.vision`).
+    calibration : Calibration, optional
+        This set-up's calibration, already made (a worker's copy); by default the cached one.
+
+    Raises
+    ------
+    UsageError
+        ``sensor.roi_px`` cannot hold the target's measurement window at this camera.
     """
     c = sensor_cfg
+    roi = int(getattr(c, "roi_px", 0))
     display = LCDDisplay(model, target=c.target, target_radius_px=c.target_radius_px,
                          refresh_hz=c.display_refresh_hz)
-    camera = TableCamera(model, c.camera_width_px, c.camera_height_px, read_noise_dn=c.read_noise_dn,
-                         shot_noise=c.shot_noise, full_well_e=c.full_well_e, exposure_s=c.exposure_ms * 1e-3,
-                         blur_subframes=c.blur_subframes, defocus_px=c.defocus_px,
-                         distortion_k1=c.distortion_k1, rng=rng)
     # the window margin must hold the anti-aliased edge and the texture interpolation
     # (~2.6 LCD pixels beyond the half-maximum edge, at this camera's magnification) and
     # the optics' blur (3 sigma of defocus); intensity cut off by the window biases the
     # centroid
+    focal_px = 0.5 * c.camera_height_px / math.tan(0.5 * math.radians(float(model.cam_fovy[_camera_id(model)])))
     home = mujoco.MjData(model)
     mujoco.mj_forward(model, home)
-    distance = float(display._origin[2] - home.cam_xpos[camera.cam_id, 2])
-    lcd_px = display.pitch_m * camera.focal_px / distance
-    detector = TargetDetector(method=method, margin_px=int(np.ceil(2.6 * lcd_px + 3 * c.defocus_px + 2)))
-    cal = get_calibration(display, camera, detector)
-    detector.expected_area_px = cal.target_area_px
-    return display, camera, detector, cal
+    distance = float(display._origin[2] - home.cam_xpos[_camera_id(model), 2])
+    lcd_px = display.pitch_m * focal_px / distance
+    margin = int(np.ceil(2.6 * lcd_px + 3 * c.defocus_px + 2))
+    # a region of interest holds the target, the detector's window round it and two coarse
+    # cells of room each side; checked before anything is rendered
+    need = 4 * math.ceil((2 * c.target_radius_px * lcd_px + 2 * margin + 4 * COARSE_SCALE) / 4)
+    if 0 < roi < min(need, c.camera_width_px, c.camera_height_px):
+        raise UsageError(f"sensor.roi_px = {roi} cannot hold the target's measurement window at this camera: "
+                         f"use at least {need} (or 0 for the full frame)")
+    camera = TableCamera(model, c.camera_width_px, c.camera_height_px, read_noise_dn=c.read_noise_dn,
+                         shot_noise=c.shot_noise, full_well_e=c.full_well_e, exposure_s=c.exposure_ms * 1e-3,
+                         blur_subframes=c.blur_subframes, defocus_px=c.defocus_px,
+                         distortion_k1=c.distortion_k1, rng=rng, roi_px=roi)
+    # an LCD pixel spans lcd_px camera pixels: a magnified texture is never read from its
+    # mipmaps, so the changed rectangle alone may be uploaded (same frames to the bit)
+    display.partial_upload = lcd_px >= 1.5
+    detector = TargetDetector(method=method, margin_px=margin)
+    if calibration is None:
+        calibration = get_calibration(display, camera, detector)
+    else:
+        calibration.apply_template(detector)
+    detector.expected_area_px = calibration.target_area_px
+    return display, camera, detector, calibration
+
+
+def _camera_id(model: mujoco.MjModel, name: str = "table_camera") -> int:
+    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, name)
 
 
 class CameraSensor(Sensor):
@@ -91,14 +137,28 @@ class CameraSensor(Sensor):
         At most this many kept frames (the oldest are dropped).
     record_scale : int
         Downsampling of the kept frames.
+    render_worker : {"auto", "process", "off"}
+        Measure the frames beside the loop in a :class:`FrameWorker` (``auto``: when the
+        machine has two cores and the measurements a delay), or in the loop.  A worker
+        needs ``sensor_cfg``.
+    sensor_cfg : twin.scenario.SensorConfig, optional
+        The configuration the parts were built from (what a worker rebuilds them with).
+
+    Attributes
+    ----------
+    wait_s : float
+        Time the loop spent waiting for the worker's results in the last run.
     """
 
     kind = "camera"
 
     def __init__(self, schedule: MeasurementSchedule, display: LCDDisplay, camera: TableCamera,
                  detector: TargetDetector, calibration: Calibration, control_period_s: float,
-                 trajectory=None, record_every: int = 5, record_max: int = 400, record_scale: int = 4):
+                 trajectory=None, record_every: int = 5, record_max: int = 400, record_scale: int = 4,
+                 render_worker: str = "off", sensor_cfg=None, method: str = "moments"):
         super().__init__(schedule)
+        if render_worker not in RENDER_WORKERS:
+            raise ValueError(f"render_worker {render_worker!r}: allowed {', '.join(RENDER_WORKERS)}")
         self.display = display
         self.camera = camera
         self.detector = detector
@@ -113,15 +173,31 @@ class CameraSensor(Sensor):
         self.last_full_detection = None
         self.last_shown_m: np.ndarray | None = None
         self.last_error_m: np.ndarray | None = None
+        self.last_window = camera.full_window
         self._tool = mujoco.mj_name2id(camera.model, mujoco.mjtObj.mjOBJ_SITE, "tool")
         self._vel = np.zeros(6)
+        self._px_per_m = np.linalg.inv(np.asarray(calibration.a_m_per_px, dtype=float))
+        self._in_flight: deque = deque()      # (capture cycle, truth) of frames at the worker
+        self.wait_s = 0.0
+        self.worker = None
+        if render_worker == "process" or (render_worker == "auto" and usable_cores() >= 2
+                                           and schedule.delay_cycles > 0):
+            if sensor_cfg is None:
+                raise ValueError("a render worker rebuilds the camera from sensor_cfg: pass it")
+            # the worker gets the model as it is now (the machine's geometry applied) and
+            # the camera's noise stream, and uses them as the loop would
+            self.worker = FrameWorker.acquire({
+                "model": camera.model, "sensor_cfg": sensor_cfg, "rng": camera.rng, "method": method,
+                "calibration": calibration, "control_period_s": self.dt, "record_scale": self.record_scale})
+            self._finalizer = weakref.finalize(self, self.worker.release)
 
     @classmethod
     def from_scenario(cls, s, schedule: MeasurementSchedule, trajectory, plant,
                       rng: np.random.Generator) -> "CameraSensor":
         """Build on a :class:`~twin.machine.table.XYTable` from the scenario's ``[sensor]`` keys."""
         display, camera, detector, cal = build_camera_parts(plant.model, s.sensor, rng)
-        return cls(schedule, display, camera, detector, cal, s.control_period_s, trajectory)
+        return cls(schedule, display, camera, detector, cal, s.control_period_s, trajectory,
+                   render_worker=s.sensor.render_worker, sensor_cfg=s.sensor)
 
     def reset(self) -> None:
         super().reset()
@@ -129,10 +205,59 @@ class CameraSensor(Sensor):
         self.frames_for_recording.clear()
         self.last_frame = self.last_detection = self.last_full_detection = None
         self.last_shown_m = self.last_error_m = None
+        self.last_window = self.camera.full_window
+        if self.worker is not None:
+            self.worker.discard()            # a run stopped early leaves frames behind
+            self._in_flight.clear()
+            self.worker.send("reset")
+            self.worker.wait_ready()         # a fresh process starts before the run, not in it
+            self.worker.wait_s = 0.0
+        self.wait_s = 0.0
 
     def close(self) -> None:
-        """Free the GL context."""
+        """Free the GL contexts and hand the render worker back."""
+        if self.worker is not None:
+            self._finalizer.detach()
+            self.worker.release()
+            self.worker = None
         self.camera.close()
+
+    # -- beside the loop ---------------------------------------------------------------
+    def poll(self, k: int, plant, reference_m: np.ndarray):
+        if self.worker is None:
+            return super().poll(k, plant, reference_m)
+        s = self.schedule
+        if s.is_capture(k):
+            self.worker.submit(self._job(k, plant, reference_m))
+            self._in_flight.append((k, plant.true_position_m()))
+        # every frame captured by k - delay is due now; the others as they come
+        due = k - s.delay_cycles
+        while self._in_flight and (self._in_flight[0][0] <= due or self.worker.has_result()):
+            self._take_result()
+        return s.release(k)
+
+    def _job(self, k: int, plant, reference_m: np.ndarray) -> tuple:
+        """What the worker needs to film cycle k: the pose, and what the panel shows."""
+        commanded = self.trajectory if self.trajectory is not None else reference_m
+        shown = self.display.latch(k * self.dt, commanded).copy()    # the panel's timing stays here
+        data = plant.data
+        velocity = self.tool_velocity_m_s(data) if self.camera.blur_subframes > 1 else None
+        estimate = plant.encoder_position_m() if self.camera.roi_size is not None else None
+        return k, shown, data.qpos.copy(), velocity, estimate
+
+    def _take_result(self) -> None:
+        c, truth = self._in_flight.popleft()
+        k, pos, ok, small, det, shown, error = self.worker.result()
+        self.wait_s = self.worker.wait_s
+        self.last_shown_m, self.last_error_m = shown, error
+        self._keep(c, small, det)
+        self._add_frame(c, pos, ok, truth)
+
+    def log_array(self) -> np.ndarray:
+        # the frames still at the worker are measured as in the loop: they are logged
+        while self.worker is not None and self._in_flight:
+            self._take_result()
+        return super().log_array()
 
     # -- one frame ----------------------------------------------------------------------
     def tool_velocity_m_s(self, data: mujoco.MjData) -> np.ndarray:
@@ -140,16 +265,33 @@ class CameraSensor(Sensor):
         mujoco.mj_objectVelocity(self.camera.model, data, mujoco.mjtObj.mjOBJ_SITE, self._tool, self._vel, 0)
         return self._vel[3:].copy()
 
-    def measure(self, data: mujoco.MjData, t_s: float, commanded):
-        """Show, render, detect at time t.  Returns (position m, valid, frame, detection)."""
+    def measure(self, data: mujoco.MjData, t_s: float, commanded, tool_estimate_m=None):
+        """Show, render, detect at time t.  Returns (position m, valid, frame, detection).
+
+        ``tool_estimate_m``: where the tool is believed to be (the encoders), to place a
+        region of interest; None: on the shown target (the tool tracking it).
+        """
         shown = self.display.update(t_s, commanded)
-        self.display.sync(self.camera.context)
+        vel = self.tool_velocity_m_s(data) if self.camera.blur_subframes > 1 else None
+        return self.measure_shown(data, shown, vel, tool_estimate_m)
+
+    def measure_shown(self, data: mujoco.MjData, shown, velocity_m_s=None, tool_estimate_m=None):
+        """:meth:`measure` of a panel showing ``shown`` (drawn now if it is not)."""
+        self.display.show(shown)
+        cam = self.camera
+        window = cam.full_window
+        if cam.roi_size is not None:
+            expected = shown if tool_estimate_m is None else tool_estimate_m
+            window = cam.window_at(cam.principal_px + self._px_per_m @ (np.asarray(shown) - expected))
+        self.last_window = window
+        self.display.sync(cam.context_for(window))
         # cameras are placed by mj_camlight, not mj_kinematics: after XYTable.step the
         # camera pose would be one physics substep old (a 0.5 ms lag: 17 um at 33 mm/s)
-        mujoco.mj_camlight(self.camera.model, data)
-        vel = self.tool_velocity_m_s(data) if self.camera.blur_subframes > 1 else None
-        frame = self.camera.capture(data, vel)
+        mujoco.mj_camlight(cam.model, data)
+        frame = cam.capture(data, velocity_m_s, window)
         det = self.detector.detect(frame)
+        if det.valid and window[:2] != (0, 0):
+            det = dataclasses.replace(det, u=det.u + window[0], v=det.v + window[1])
         self.last_shown_m = shown
         if not det.valid:
             self.last_error_m = None
@@ -160,13 +302,24 @@ class CameraSensor(Sensor):
 
     def read_frame(self, k: int, plant, reference_m: np.ndarray) -> tuple[np.ndarray, bool]:
         commanded = self.trajectory if self.trajectory is not None else reference_m
-        pos, ok, frame, det = self.measure(plant.data, k * self.dt, commanded)
-        self._keep_for_recording(k, frame, det)
+        estimate = plant.encoder_position_m() if self.camera.roi_size is not None else None
+        pos, ok, frame, det = self.measure(plant.data, k * self.dt, commanded, estimate)
+        self._keep(k, self.small_frame(frame), det)
         return pos, ok
 
-    def _keep_for_recording(self, k, frame, det):
+    def small_frame(self, frame: np.ndarray) -> np.ndarray:
+        """The frame downsampled for a recording; a region of interest in its place on a
+        black sensor."""
+        cam, s = self.camera, self.record_scale
+        if frame.shape != (cam.height, cam.width):
+            x0, y0, w, h = self.last_window
+            full = np.zeros((cam.height, cam.width), np.uint8)
+            full[y0:y0 + h, x0:x0 + w] = frame
+            frame = full
+        return cv2.resize(frame, (frame.shape[1] // s, frame.shape[0] // s), interpolation=cv2.INTER_AREA)
+
+    def _keep(self, k, small, det):
         s = self.record_scale
-        small = cv2.resize(frame, (frame.shape[1] // s, frame.shape[0] // s), interpolation=cv2.INTER_AREA)
         self.last_frame = small
         self.last_full_detection = det
         # the detection in the small frame's pixel coordinates (centres at integers)

@@ -7,6 +7,14 @@ frame is the world frame; :class:`LCDDisplay` knows where every pixel centre lie
 position with sub-pixel precision and uploads the texture to a GL context only when the
 picture changed and a frame is about to be rendered.
 
+Upload: a moved target rewrites two ~20 x 20 pixel rectangles of the 512 x 512 panel, so
+with ``partial_upload`` on only their bounding box goes to the GL texture
+(``glTexSubImage2D`` of level 0: 0.2 ms instead of 2-4 ms for the whole texture and its
+mipmaps).  The mipmaps then keep the old picture, so this is only right while the camera
+*magnifies* the panel (an LCD pixel covers more than one camera pixel, so the sampler never
+reads a mipmap); the camera parts turn it on only then, and the rendered frames are the
+same to the bit (a test renders both ways).
+
 The target is drawn *anti-aliased with a Gaussian pre-filter*: the intensity of a pixel
 at distance rho from the centre is ``0.5 erfc((rho - R) / (sqrt 2 sigma_e))`` for a disc.
 A box-filtered (area coverage) edge would alias at the pixel frequency and bias the
@@ -106,6 +114,8 @@ class LCDDisplay:
         The position the panel currently shows (display frame, m).
     uploads, redraws : int
         Counters (the benchmark reads them).
+    partial_upload : bool
+        Upload only the changed rectangle (see the module doc); off by default.
     """
 
     def __init__(self, model: mujoco.MjModel, target: str = "disc", target_radius_px: float = 6.0,
@@ -147,8 +157,12 @@ class LCDDisplay:
         self._b = self._origin[:2] - self._a @ np.array([self.width / 2 - 0.5, self.height / 2 - 0.5])
         self._rect = None          # (r0, r1, c0, c1) of the target drawn now
         self._latched_refresh = None
+        self._latched_m = None
         self.shown_m = None
         self.dirty = True
+        self._changed = None       # (r0, r1, c0, c1) changed since the last upload; None: all
+        self._uploaded_to = None   # the MjrContext of the last upload
+        self.partial_upload = False
         self.uploads = 0
         self.redraws = 0
         self.clear()
@@ -176,7 +190,9 @@ class LCDDisplay:
         self._rect = None
         self.shown_m = None
         self._latched_refresh = None
+        self._latched_m = None
         self.dirty = True
+        self._changed = None
 
     def show(self, position_m) -> bool:
         """Draw the target at a display-frame position now; False if it was already there.
@@ -198,15 +214,24 @@ class LCDDisplay:
         if self._rect is not None:
             a0, a1, b0, b1 = self._rect
             self.pixels[a0:a1, b0:b1] = 0
+            self._mark_changed(self._rect)
         cols = np.arange(c0, c1) - c[0]
         rows = np.arange(r0, r1) - c[1]
         img = target_profile(self.target, cols[None, :], rows[:, None], self.radius_px)
         self.pixels[r0:r1, c0:c1] = np.rint(255.0 * self.level * img).astype(np.uint8)[..., None]
         self._rect = (r0, r1, c0, c1)
+        self._mark_changed(self._rect)
         self.shown_m = position_m.copy()
-        self.dirty = True
         self.redraws += 1
         return True
+
+    def _mark_changed(self, rect) -> None:
+        if not self.dirty:
+            self._changed = rect
+        elif self._changed is not None:
+            a, b = self._changed, rect
+            self._changed = (min(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), max(a[3], b[3]))
+        self.dirty = True
 
     def refresh_index(self, t_s: float) -> int:
         """The index n of the last refresh at or before t (n / refresh_hz <= t)."""
@@ -223,26 +248,48 @@ class LCDDisplay:
             ``commanded(t) -> (2,)`` position (m) to latch at a refresh instant t (a
             :class:`~twin.trajectories.Trajectory` works), or a fixed position.
         """
+        self.show(self.latch(t_s, commanded))
+        return self.shown_m.copy()
+
+    def latch(self, t_s: float, commanded) -> np.ndarray:
+        """The position the panel shows at time t (latched at its last refresh), without
+        drawing it: what :meth:`update` draws, for a panel drawn elsewhere (a worker's copy)."""
         n = self.refresh_index(t_s)
-        if n != self._latched_refresh or self.shown_m is None:
+        if n != self._latched_refresh or self._latched_m is None:
             t_ref = n / self.refresh_hz
             pos = commanded(t_ref) if callable(commanded) else commanded
-            self.show(np.asarray(pos, dtype=float).reshape(-1, 2)[0])
+            self._latched_m = np.array(pos, dtype=float).reshape(-1, 2)[0]
             self._latched_refresh = n
-        return self.shown_m.copy()
+        return self._latched_m
 
     # -- GL -----------------------------------------------------------------------------
     def sync(self, mjr_context) -> bool:
         """Upload the texture to a GL context if the picture changed; True if uploaded.
 
-        Call it just before rendering a frame: redraws between frames cost one upload.
+        Call it just before rendering a frame, with the context current: redraws between
+        frames cost one upload.  Another context than the last one gets the whole texture.
         """
-        if not self.dirty:
+        if not self.dirty and mjr_context is self._uploaded_to:
             return False
-        mujoco.mjr_uploadTexture(self.model, mjr_context, self.tex_id)
+        if self.partial_upload and self._changed is not None and mjr_context is self._uploaded_to:
+            self._upload_rect(mjr_context, *self._changed)
+        else:
+            mujoco.mjr_uploadTexture(self.model, mjr_context, self.tex_id)
+        self._uploaded_to = mjr_context
         self.dirty = False
+        self._changed = None
         self.uploads += 1
         return True
+
+    def _upload_rect(self, mjr_context, r0: int, r1: int, c0: int, c1: int) -> None:
+        """Level 0 of the texture, rows r0:r1 and columns c0:c1 (texture row = pixel row)."""
+        from OpenGL import GL  # noqa: PLC0415 - after the GL back-end is chosen (PYOPENGL_PLATFORM)
+
+        rect = np.ascontiguousarray(self.pixels[r0:r1, c0:c1])
+        GL.glBindTexture(GL.GL_TEXTURE_2D, int(mjr_context.texture[self.tex_id]))
+        GL.glPixelStorei(GL.GL_UNPACK_ALIGNMENT, 1)
+        GL.glTexSubImage2D(GL.GL_TEXTURE_2D, 0, c0, r0, c1 - c0, r1 - r0,
+                           GL.GL_RGB if rect.shape[2] == 3 else GL.GL_RGBA, GL.GL_UNSIGNED_BYTE, rect)
 
     def image(self) -> np.ndarray:
         """The panel's picture (rows x columns, grey uint8): a copy, for recording."""

@@ -72,23 +72,30 @@ class Sensor:
         s = self.schedule
         if s.is_capture(k):
             pos, ok = self.read_frame(k, plant, reference_m)
-            self.frames += 1
-            self.lost_frames += not ok
-            self._frames.append((pos, ok, plant.true_position_m()))
-            if s.closes_measurement(k):
-                if len(self._frames) == 1:  # the common case, without numpy reductions
-                    pos, ok, truth = self._frames[0]
-                    good = [pos] if ok else []
-                else:
-                    good = [p for p, v, _ in self._frames if v]
-                    truth = np.mean([t for _, _, t in self._frames], axis=0)
-                    pos = np.mean(good, axis=0) if good else None
-                if not good:
-                    pos = np.full(2, np.nan)
-                s.submit(k, pos, bool(good))
-                self.log.append((s.stamp_cycle(k), k + s.delay_cycles, *pos, *truth, bool(good)))
-                self._frames.clear()
+            self._add_frame(k, pos, ok, plant.true_position_m())
         return s.release(k)
+
+    def _add_frame(self, k: int, pos, ok: bool, truth) -> None:
+        """Count the frame captured at cycle k (truth: the tool then) and submit the
+        measurement it closes.  A sensor that measures its frames elsewhere calls it once
+        per frame, in capture order, before the measurement's release cycle."""
+        s = self.schedule
+        self.frames += 1
+        self.lost_frames += not ok
+        self._frames.append((pos, ok, truth))
+        if s.closes_measurement(k):
+            if len(self._frames) == 1:  # the common case, without numpy reductions
+                pos, ok, truth = self._frames[0]
+                good = [pos] if ok else []
+            else:
+                good = [p for p, v, _ in self._frames if v]
+                truth = np.mean([t for _, _, t in self._frames], axis=0)
+                pos = np.mean(good, axis=0) if good else None
+            if not good:
+                pos = np.full(2, np.nan)
+            s.submit(k, pos, bool(good))
+            self.log.append((s.stamp_cycle(k), k + s.delay_cycles, *pos, *truth, bool(good)))
+            self._frames.clear()
 
     def log_array(self) -> np.ndarray:
         return np.array(self.log, dtype=float).reshape(-1, 7)

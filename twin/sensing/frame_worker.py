@@ -1,0 +1,220 @@
+"""Rendering beside the physics: the camera's frames measured in a process of their own.
+
+A frame captured at control cycle c is not needed before its release, c + delay (50 cycles
+at 100 ms), so it can be rendered and measured on another core while the loop runs on.
+:class:`FrameWorker` is that other core: a process of its own holding its own copy of the
+model, the LCD, the camera (with its own GL context and a copy of the camera's noise
+stream), the detector and the calibration.  The loop sends it the pose of each capture
+cycle (``qpos``, the tool velocity for motion blur, what the panel shows, the encoders'
+estimate for a region of interest) and takes the results back in capture order, each at
+the latest at its release cycle (waiting there if the worker is behind).  The worker runs
+the same :class:`~twin.sensing.camera_sensor.CameraSensor` code on the same inputs, so
+every measurement is the same to the bit as in the loop (a test compares whole runs).
+
+Why a process and not a thread: MuJoCo's rendering calls keep the GIL, so a render thread
+slows the physics thread by as much as it renders (``benchmarks/bench_camera.py`` measures
+both).  The process is a fresh interpreter started on this module (not a
+``multiprocessing`` child, which would re-import the caller's ``__main__``: a script
+without a ``__name__`` guard would start itself again) and talks over a socket pair.
+
+Workers are kept between runs (``twin compare`` builds six sensors one after another):
+a sensor that is closed or collected hands its worker back, the next one sends it a new
+set-up instead of paying the ~1 s start of a process, and every worker ends when the
+interpreter exits.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from multiprocessing.connection import Connection
+from pathlib import Path
+
+__all__ = ["FrameWorker", "usable_cores", "main"]
+
+_IDLE: list["FrameWorker"] = []
+_ALL: list["FrameWorker"] = []
+
+
+def usable_cores() -> int:
+    """Cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+class FrameWorker:
+    """One process measuring camera frames; use :meth:`acquire`, not the constructor.
+
+    Attributes
+    ----------
+    wait_s : float
+        Time the caller spent blocked on results (the loop waiting for the render).
+    """
+
+    def __init__(self):
+        ours, theirs = socket.socketpair()
+        # twin importable in the child as it is here, installed or not
+        root = str(Path(__file__).resolve().parents[2])
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
+        self._proc = subprocess.Popen(
+            [sys.executable, "-c", f"from twin.sensing.frame_worker import main; main({theirs.fileno()})"],
+            pass_fds=(theirs.fileno(),), env=env, stdin=subprocess.DEVNULL)
+        theirs.close()
+        self._conn = Connection(ours.detach())
+        self._ready = False
+        self.in_flight = 0
+        self.wait_s = 0.0
+        _ALL.append(self)
+
+    @classmethod
+    def acquire(cls, setup: dict) -> "FrameWorker":
+        """An idle worker (or a new one) given a new sensor to run: ``setup`` is what
+        :func:`_build` needs (model, sensor config, noise stream, calibration, ...)."""
+        worker = _IDLE.pop() if _IDLE else cls()
+        worker._ready = False
+        worker.wait_s = 0.0
+        worker._conn.send(("setup", setup))
+        return worker
+
+    def release(self) -> None:
+        """Hand the worker back for the next sensor (results still in flight are dropped)."""
+        try:
+            self.discard()
+        except Exception:  # noqa: BLE001 - a worker that failed is not reused
+            self.close()
+            return
+        if self.alive and self not in _IDLE:
+            _IDLE.append(self)
+
+    # -- the protocol ------------------------------------------------------------------
+    def _take(self):
+        t0 = time.perf_counter()
+        try:
+            msg = self._conn.recv()
+        except (EOFError, OSError):
+            raise RuntimeError(f"the camera's render process ended (exit code {self._proc.poll()})") from None
+        finally:
+            self.wait_s += time.perf_counter() - t0
+        if msg[0] == "error":
+            raise msg[1]
+        return msg
+
+    def wait_ready(self) -> None:
+        """Block until the worker has built its sensor (a fresh process: ~1 s)."""
+        while not self._ready:
+            self._ready = self._take()[0] == "ready"
+
+    def send(self, *msg) -> None:
+        self._conn.send(msg)
+
+    def submit(self, job: tuple) -> None:
+        """Measure one frame: ``job`` as :meth:`CameraSensor.measure_job` takes it."""
+        self._conn.send(("frame", job))
+        self.in_flight += 1
+
+    def result(self):
+        """The next frame's result, in submission order (blocks until it is there)."""
+        self.wait_ready()
+        msg = self._take()
+        self.in_flight -= 1
+        return msg[1]
+
+    def has_result(self) -> bool:
+        """True when :meth:`result` would not block."""
+        return self.in_flight > 0 and self._ready and self._conn.poll()
+
+    def discard(self) -> None:
+        """Drop every result still in flight (a run stopped early)."""
+        self.wait_ready()
+        while self.in_flight:
+            try:
+                self.result()
+            except (ValueError, ArithmeticError):
+                pass                  # the frame's own error: the run that wanted it is gone
+
+    def close(self) -> None:
+        """End the process."""
+        if self in _IDLE:
+            _IDLE.remove(self)
+        if self in _ALL:
+            _ALL.remove(self)
+        try:
+            self._conn.send(("close",))
+            self._proc.wait(timeout=5)
+        except (OSError, ValueError, subprocess.TimeoutExpired):
+            pass
+        if self._proc.poll() is None:       # this worker's own process, by handle
+            self._proc.terminate()
+            self._proc.wait(timeout=5)
+        self._conn.close()
+
+    @property
+    def alive(self) -> bool:
+        return self._proc.poll() is None
+
+
+@atexit.register
+def _close_all() -> None:
+    for w in list(_ALL):
+        w.close()
+
+
+def _build(setup: dict):
+    """The worker's own camera sensor, measuring in-line (its frames are the loop's)."""
+    import mujoco  # noqa: PLC0415
+
+    from .camera_sensor import CameraSensor, build_camera_parts  # noqa: PLC0415
+    from .timing import MeasurementSchedule  # noqa: PLC0415
+
+    model = setup["model"]
+    parts = build_camera_parts(model, setup["sensor_cfg"], setup["rng"], setup["method"], setup["calibration"])
+    sensor = CameraSensor(MeasurementSchedule(), *parts, setup["control_period_s"],
+                          record_scale=setup["record_scale"], render_worker="off")
+    return sensor, mujoco.MjData(model)
+
+
+def main(fd: int) -> None:  # pragma: no cover - runs in the worker process
+    """The worker process: serve the socket ``fd`` until told to close or the loop goes."""
+    _serve(Connection(fd))
+
+
+def _serve(conn) -> None:  # pragma: no cover - runs in the worker process
+    """The worker's loop: set-up, reset, frame, close messages, answered in order."""
+    import mujoco  # noqa: PLC0415
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)     # the loop decides what a Ctrl-C stops
+    sensor = data = None
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            break
+        kind = msg[0]
+        if kind == "close":
+            break
+        try:
+            if kind == "setup":
+                if sensor is not None:
+                    sensor.close()
+                sensor, data = _build(msg[1])
+                conn.send(("ready",))
+            elif kind == "reset":
+                sensor.reset()
+            elif kind == "frame":
+                k, shown, qpos, velocity, tool_estimate = msg[1]
+                data.qpos[:] = qpos
+                mujoco.mj_kinematics(sensor.camera.model, data)
+                pos, ok, frame, det = sensor.measure_shown(data, shown, velocity, tool_estimate)
+                conn.send(("frame", (k, pos, ok, sensor.small_frame(frame), det, shown, sensor.last_error_m)))
+        except Exception as exc:  # noqa: BLE001 - handed to the loop, which raises it
+            conn.send(("error", exc))
+    if sensor is not None:
+        sensor.close()
+    conn.close()
