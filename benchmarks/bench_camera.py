@@ -2,35 +2,54 @@
 
 Everything is measured in this run on this machine:
 
-- per measurement: draw the target (dirty rect) + upload the texture + render + image
-  formation (noise, quantisation) + detect, against a bare ``Renderer.render()`` of the
-  same scene at the same size (``update_scene`` + ``render``, nothing else);
-- the real-time factor of a 10 s run of the default sine with ``sensor.kind = "camera"``
-  at 10 Hz vision (``interval_cycles = 50``), and of the same run on the encoder for
-  scale.
+- per measurement (:func:`measure_frame`): draw the target (dirty rect) + upload the changed
+  texture rectangle + render + image formation (noise, quantisation) + detect, against a
+  bare ``Renderer.render()`` of the full frame (``update_scene`` + ``render``, nothing
+  else), the two interleaved; at the full frame and with a region of interest;
+- thread or process (:func:`measure_beside`): how much a render running beside it slows
+  the physics, as a thread and as a :class:`~twin.sensing.frame_worker.FrameWorker`;
+- the real-time factor of a 10 s run of the default sine on the rendered camera, 100 ms
+  delay, Smith predictor, at 10 Hz (``interval_cycles = 50``) and 30 Hz (17), each with
+  frames measured in the loop or beside it, full frame or region of interest
+  (:func:`measure_loop`), with the time the loop waited for the worker; the metrics of
+  the loop and the worker runs must be the same to the bit.
 
 Run ``python -m benchmarks.bench_camera`` (or ``make bench``).
 """
 
 from __future__ import annotations
 
+import threading
 import time
 
 import mujoco
 import numpy as np
 
+from twin.scenario import load_scenario
+from twin.sensing.camera import TableCamera
+from twin.sensing.camera_sensor import worker_sensor
+from twin.sensing.frame_worker import FrameWorker
 from twin.sim.assembly import assemble
 from twin.sim.loop import simulate
-from twin.scenario import load_scenario
+from twin.sim.metrics import compute_metrics
 
-__all__ = ["measure_frame", "measure_loop", "main"]
+__all__ = ["ROI_PX", "measure_frame", "measure_beside", "measure_loop", "main"]
+
+#: the region of interest the benchmark reads out (the target needs 184 px at 640 x 480)
+ROI_PX = 256
+CAMERA = ['sensor.kind="camera"', "sensor.delay_ms=100", 'controller.kind="smith"']
 
 
-def measure_frame(width: int = 640, height: int = 480, n: int = 40) -> dict:
-    """Median per-measurement cost (ms) of each stage and of a bare render, same renderer."""
+def _camera_parts(width=640, height=480, roi_px=0):
     s = load_scenario("default", ['sensor.kind="camera"', f"sensor.camera_width_px={width}",
-                                  f"sensor.camera_height_px={height}"])
-    parts = assemble(s)
+                                  f"sensor.camera_height_px={height}", f"sensor.roi_px={roi_px}",
+                                  'sensor.render_worker="off"'])
+    return s, assemble(s)
+
+
+def measure_frame(width: int = 640, height: int = 480, n: int = 40, roi_px: int = 0) -> dict:
+    """Median per-measurement cost (ms) of each stage, and of a bare full-frame render."""
+    _, parts = _camera_parts(width, height, roi_px)
     sensor, plant = parts.sensor, parts.plant
     plant.reset([0.0, 0.0])
     data = plant.data
@@ -38,15 +57,17 @@ def measure_frame(width: int = 640, height: int = 480, n: int = 40) -> dict:
     stages = {k: [] for k in ("draw", "upload", "render", "image", "detect", "total", "bare_render")}
     for i in range(n):
         target = np.array([1e-3 * np.sin(0.1 * i), 0.5e-3 * np.cos(0.1 * i)])
+        # the stages of CameraSensor.measure_shown, one by one (the tool at the origin)
         t0 = time.perf_counter()
         lcd.show(target)
+        window = cam.window_at(cam.principal_px + sensor._px_per_m @ target)
         t1 = time.perf_counter()
-        lcd.sync(cam.context)
+        lcd.sync(cam.context_for(window))
         t2 = time.perf_counter()
         mujoco.mj_camlight(plant.model, data)
-        grey = cam._grey(data)
+        raw = cam._raw(data, None, window)
         t3 = time.perf_counter()
-        frame = cam.expose(grey.astype(np.float32))
+        frame = cam._expose(raw)
         t4 = time.perf_counter()
         d = det.detect(frame)
         t5 = time.perf_counter()
@@ -58,43 +79,149 @@ def measure_frame(width: int = 640, height: int = 480, n: int = 40) -> dict:
         b1 = time.perf_counter()
         for k, v in zip(stages, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t5 - t0, b1 - b0)):
             stages[k].append(v * 1e3)
+    uploads = lcd.uploads
     sensor.close()
     out = {k: float(np.median(v)) for k, v in stages.items()}
     out["ratio_to_bare_render"] = out["total"] / out["bare_render"]
-    out["size"] = f"{width}x{height}"
+    out["size"] = f"{width}x{height}" + (f" roi {roi_px}" if roi_px else "")
+    out["uploads"] = uploads
     return out
 
 
-def measure_loop(duration_s: float = 10.0, interval_cycles: int = 50) -> dict:
-    """Real-time factor of the camera-in-the-loop default sine, and of the encoder run."""
-    out = {}
-    for label, ov in (("camera", ['sensor.kind="camera"', f"sensor.interval_cycles={interval_cycles}"]),
-                      ("encoder", [])):
-        s = load_scenario("default", ov + [f"run.duration_s={duration_s}"])
-        t0 = time.perf_counter()
-        parts = assemble(s)            # includes the (cached) calibration
-        t_build = time.perf_counter() - t0
-        r = simulate(s, parts=parts)
-        out[label] = {"wall_s": r.wall_time_s, "build_s": t_build, "real_time_factor": duration_s / r.wall_time_s,
-                      "frames": r.sensor_stats.get("frames", 0)}
-        if label == "camera":
-            parts.sensor.close()
-    return out
+def _physics(plant, cycles: int, between=None) -> float:
+    t0 = time.perf_counter()
+    for k in range(cycles):
+        plant.step([2.0 * np.sin(2e-3 * k), 0.0])
+        if between is not None:
+            between()
+    return time.perf_counter() - t0
 
 
-def main() -> None:
-    """Print the benchmark tables."""
-    print("camera measurement cost (median ms per frame; ratio against a bare Renderer.render())")
-    rows = [measure_frame(w, h) for w, h in ((320, 240), (640, 480))]
+def measure_beside(cycles: int = 2500) -> dict:
+    """Physics time alone, with a render thread beside it, with a render process beside it."""
+    s, parts = _camera_parts()
+    plant = parts.plant
+    plant.reset([0.0, 0.0])
+    alone = _physics(plant, cycles)
+    stop, frames = threading.Event(), [0]
+
+    def render():
+        cam = TableCamera(plant.model)
+        render_data = mujoco.MjData(plant.model)
+        mujoco.mj_forward(plant.model, render_data)
+        while not stop.is_set():
+            cam.capture(render_data)
+            frames[0] += 1
+        cam.close()
+
+    th = threading.Thread(target=render)
+    th.start()
+    time.sleep(0.3)                      # its GL context made
+    plant.reset([0.0, 0.0])
+    with_thread = _physics(plant, cycles)
+    stop.set()
+    th.join()
+    thread_fps = frames[0]
+    # the worker, kept busy: a new frame whenever it has answered the last one
+    sensor = parts.sensor
+    worker = FrameWorker.acquire({"build": worker_sensor, "model": plant.model, "sensor_cfg": s.sensor, "rng": np.random.default_rng(0),
+                                  "method": "moments", "calibration": sensor.calibration,
+                                  "control_period_s": s.control_period_s, "record_scale": 4})
+    worker.wait_ready()
+    job = (0, np.zeros(2), plant.data.qpos.copy(), None, None)
+    done = [0]
+
+    def feed():
+        if worker.has_result():
+            worker.result()
+            done[0] += 1
+        if worker.in_flight < 2:
+            worker.submit(job)
+
+    plant.reset([0.0, 0.0])
+    with_process = _physics(plant, cycles, feed)
+    worker.release()
+    sensor.close()
+    return {"physics_alone_s": alone, "with_render_thread_s": with_thread, "with_render_process_s": with_process,
+            "thread_slowdown": with_thread / alone, "process_slowdown": with_process / alone,
+            "frames_thread": thread_fps, "frames_process": done[0]}
+
+
+def _loop_case(interval: int, roi_px: int, worker: str, duration_s: float) -> tuple[dict, np.ndarray, dict]:
+    s = load_scenario("default", CAMERA + [f"sensor.interval_cycles={interval}", f"sensor.roi_px={roi_px}",
+                                           f'sensor.render_worker="{worker}"', f"run.duration_s={duration_s}"])
+    t0 = time.perf_counter()
+    parts = assemble(s)
+    parts.sensor.reset()                 # a worker's start (the first time: a new process) is set-up
+    t1 = time.perf_counter()
+    r = simulate(s, parts=parts)         # timed from outside: the frames still in flight at the end count
+    t2 = time.perf_counter()
+    m = compute_metrics(r)
+    row = {"interval_cycles": interval, "roi_px": roi_px, "worker": parts.sensor.worker is not None,
+           "wall_s": t2 - t1, "setup_s": t1 - t0, "real_time_factor": duration_s / (t2 - t1),
+           "waited_s": parts.sensor.wait_s, "frames": r.sensor_stats["frames"],
+           "lost_frames": r.sensor_stats["lost_frames"], "rms_um": m["rms_planar_error_um"],
+           "vision_rms_um": m["vision"]["rms_measurement_error_um"]}
+    parts.sensor.close()
+    m = {k: v for k, v in m.items() if k not in ("wall_time_s", "real_time_factor")}
+    return row, r.measurements, m
+
+
+def measure_loop(duration_s: float = 10.0, repeats: int = 2) -> dict:
+    """Real-time factors of the camera-in-the-loop runs, best of ``repeats`` (interleaved)."""
+    cases = [(iv, roi, w) for iv in (50, 17) for roi in (0, ROI_PX) for w in ("off", "process")]
+    best: dict = {}
+    identical = {}
+    for _ in range(repeats):
+        for iv, roi, w in cases:
+            row, meas, metrics = _loop_case(iv, roi, w, duration_s)
+            key = (iv, roi, w)
+            if key not in best or row["wall_s"] < best[key][0]["wall_s"]:
+                best[key] = (row, meas, metrics)
+    for iv in (50, 17):
+        for roi in (0, ROI_PX):
+            a, b = best[(iv, roi, "off")], best[(iv, roi, "process")]
+            identical[f"{iv}/{roi}"] = bool(np.array_equal(a[1], b[1], equal_nan=True) and a[2] == b[2])
+    return {"rows": [best[k][0] for k in cases], "serial_parallel_identical": identical}
+
+
+def main() -> dict:
+    """Print the benchmark tables; returns the figures for ``results/bench.json``."""
+    print("camera measurement cost (median ms per frame; ratio against a bare full-frame Renderer.render())")
+    rows = [measure_frame(320, 240), measure_frame(640, 480), measure_frame(640, 480, roi_px=ROI_PX)]
     keys = ("size", "draw", "upload", "render", "image", "detect", "total", "bare_render", "ratio_to_bare_render")
-    print("  ".join(f"{k:>10}" for k in keys))
+    print("  ".join(f"{k:>13}" for k in keys))
     for r in rows:
-        print("  ".join(f"{r[k]:>10}" if isinstance(r[k], str) else f"{r[k]:>10.2f}" for k in keys))
+        print("  ".join(f"{r[k]:>13}" if isinstance(r[k], str) else f"{r[k]:>13.2f}" for k in keys))
+    bs = measure_beside()
+    print(f"\nrendering beside 2500 cycles of physics: a thread slows the physics {bs['thread_slowdown']:.2f}x "
+          f"(MuJoCo's rendering keeps the GIL), a process {bs['process_slowdown']:.2f}x")
     lp = measure_loop()
-    print("\n10 s default sine, 10 Hz vision (interval 50 cycles) vs encoder:")
-    for k, v in lp.items():
-        print(f"  {k:8s} wall {v['wall_s']:.2f} s (+ build {v['build_s']:.2f} s), frames {v['frames']}, "
-              f"real-time factor {v['real_time_factor']:.2f}x")
+    print("\n10 s default sine on the camera, 100 ms delay, Smith predictor (wall from outside simulate(), "
+          "best of 2):")
+    print(f"  {'vision':>7s}{'readout':>10s}{'frames measured':>17s}{'wall s':>8s}{'RTF':>7s}{'waited s':>10s}"
+          f"{'frames':>8s}{'lost':>6s}{'RMS um':>8s}")
+    for r in lp["rows"]:
+        print(f"  {500 / r['interval_cycles']:5.0f}Hz{('roi ' + str(r['roi_px'])) if r['roi_px'] else 'full':>10s}"
+              f"{'beside (worker)' if r['worker'] else 'in the loop':>17s}{r['wall_s']:8.2f}{r['real_time_factor']:7.2f}"
+              f"{r['waited_s']:10.2f}{r['frames']:8d}{r['lost_frames']:6d}{r['rms_um']:8.2f}")
+    same = lp["serial_parallel_identical"]
+    print(f"  loop and worker runs give the same metrics and measurements to the bit: "
+          f"{'yes' if all(same.values()) else 'NO: ' + str(same)}")
+    by = {(r["interval_cycles"], r["roi_px"], r["worker"]): r for r in lp["rows"]}
+    return {
+        "measurement": {r["size"]: r for r in rows},
+        "measurement_over_bare_render": rows[1]["ratio_to_bare_render"],
+        "roi_measurement_over_bare_full_render": rows[2]["ratio_to_bare_render"],
+        "beside": bs,
+        "camera_loop": lp["rows"],
+        "camera_loop_rtf_10hz": by[(50, ROI_PX, True)]["real_time_factor"],
+        "camera_loop_rtf_30hz": by[(17, ROI_PX, True)]["real_time_factor"],
+        "camera_loop_rtf_10hz_full_frame": by[(50, 0, True)]["real_time_factor"],
+        "camera_loop_rtf_30hz_full_frame": by[(17, 0, True)]["real_time_factor"],
+        "camera_loop_rtf_config": f"default sine 10 s, camera 640x480 100 ms, Smith, roi_px={ROI_PX}, render worker",
+        "serial_parallel_identical": same,
+    }
 
 
 if __name__ == "__main__":  # pragma: no cover

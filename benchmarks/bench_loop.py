@@ -1,34 +1,57 @@
-"""Cost of the whole loop against bare physics, for the default encoder scenario.
+"""Cost of the whole loop against bare physics, for every controller set-up.
 
 Both are measured in this run on this machine.  The bare loop is ``mj_step`` over the
 same physics steps on the same compiled model, replaying the voltages the loop applied:
 the same motion, so the solver meets the same friction and contact constraints.  (A
-table left at rest costs the solver about a quarter less, which would inflate the ratio:
-2.5x instead of 1.9x here.)  What the ratio shows is the Python around the physics:
-sensor, controller, logging, and the loop's ``mj_kinematics`` after each step, which the
-bare loop leaves out.
+table left at rest costs the solver about a quarter less, which would inflate the ratio.)
+What the ratio shows is the Python around the physics: sensor, controller, logging, and
+the loop's ``mj_kinematics`` after each step, which the bare loop leaves out.
+
+The set-ups (:data:`SETUPS`) are the default sine with each controller; the predictors
+get the camera's timing (100 ms, every 50 cycles) from the emulated sensor, so the ratio
+is the controller's and the loop's, not the rendering's (``bench_camera`` measures that).
+Loop and bare runs alternate, best of ``repeats`` each, so both see the same machine load.
+
+Run ``python -m benchmarks.bench_loop`` (or ``make bench``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import mujoco
 import numpy as np
 
+from twin.scenario import ControllerConfig, load_scenario
 from twin.sim.assembly import assemble
 from twin.sim.loop import simulate
-from twin.scenario import load_scenario
+
+__all__ = ["SETUPS", "AIMS", "measure", "main"]
+
+VISION = ['sensor.kind="emulated"', "sensor.delay_ms=100", "sensor.interval_cycles=50"]
+#: set-up -> scenario overrides on the default sine
+SETUPS = {
+    "encoder-pi": [],
+    "smith": VISION + ['controller.kind="smith"'],
+    "modified-smith/interp2+corrector": VISION + ['controller.kind="modified-smith"', 'controller.path_prediction="interp2"',
+                                                  "controller.corrector_gain=1.0"],
+}
+# The hook for the fusion controller (issue 10): it joins as soon as controller.kind offers
+# it; if it needs more than its kind (a gain, the encoder every cycle, ...), say so here.
+_KINDS = next(f for f in dataclasses.fields(ControllerConfig) if f.name == "kind").metadata["choices"]
+if "fusion" in _KINDS:
+    SETUPS["fusion"] = VISION + ['controller.kind="fusion"']
+
+#: the issue's aims: loop / bare at most this
+AIMS = {"encoder-pi": 1.3}
+DEFAULT_AIM = 2.0
 
 
-def measure(duration_s: float = 10.0, repeats: int = 3) -> dict:
-    s = load_scenario("default", [f"run.duration_s={duration_s}"])
-    best_loop = float("inf")
-    for _ in range(repeats):
-        parts = assemble(s)
-        t0 = time.perf_counter()
-        run = simulate(s, parts=parts)
-        best_loop = min(best_loop, time.perf_counter() - t0)
+def measure(name: str, duration_s: float = 10.0, repeats: int = 5) -> dict:
+    """Loop and bare replay of one set-up, alternating, best of ``repeats``."""
+    s = load_scenario("default", SETUPS[name] + [f"run.duration_s={duration_s}"])
+    run = simulate(s, parts=assemble(s))              # the voltages to replay (and a warm-up)
     table = assemble(s).plant
     m, d = table.model, table.data
     n, substeps = s.n_cycles, table.n_substeps
@@ -44,28 +67,38 @@ def measure(duration_s: float = 10.0, repeats: int = 3) -> dict:
     table.reset(run.reference_m[0])
     replay(n - 1)
     drift_m = float(np.max(np.abs(table.carriage_position_m() - run.carriage_m[-1])))
-    best_bare = float("inf")
+    loops, bares = [], []
     for _ in range(repeats):
+        parts = assemble(s)
+        t0 = time.perf_counter()
+        simulate(s, parts=parts)
+        loops.append(time.perf_counter() - t0)
         table.reset(run.reference_m[0])
         t0 = time.perf_counter()
         replay(n)
-        best_bare = min(best_bare, time.perf_counter() - t0)
-    return {"simulated_s": duration_s, "physics_steps": n * table.n_substeps, "loop_s": best_loop,
-            "bare_mj_step_s": best_bare, "real_time_factor": duration_s / best_loop,
-            "loop_over_bare": best_loop / best_bare, "replay_end_difference_m": drift_m}
+        bares.append(time.perf_counter() - t0)
+    loop_s, bare_s = min(loops), min(bares)
+    return {"setup": name, "simulated_s": duration_s, "physics_steps": n * substeps, "loop_s": loop_s,
+            "bare_mj_step_s": bare_s, "real_time_factor": duration_s / loop_s, "loop_over_bare": loop_s / bare_s,
+            "python_us_per_cycle": (loop_s - bare_s) / n * 1e6, "aim": AIMS.get(name, DEFAULT_AIM),
+            "replay_end_difference_m": drift_m}
 
 
 def main() -> dict:
-    r = measure()
-    print("loop benchmark: default encoder scenario (10 s, 500 Hz control, "
-          f"{r['physics_steps']} physics steps)")
-    print(f"  whole loop         {r['loop_s'] * 1e3:8.1f} ms   real-time factor {r['real_time_factor']:.1f}x")
-    print(f"  bare mj_step loop  {r['bare_mj_step_s'] * 1e3:8.1f} ms")
-    print(f"  loop / bare        {r['loop_over_bare']:8.2f}x")
-    print(f"  (bare loop replays the loop's voltages; carriages at the last cycle differ by "
-          f"{r['replay_end_difference_m'] * 1e6:.2f} um)")
-    return r
+    """Print the table; returns ``{"loop": {set-up: row}, "loop_over_bare": {set-up: ratio}}``."""
+    rows = [measure(name) for name in SETUPS]
+    print(f"loop benchmark: default sine, 10 s, 500 Hz control, {rows[0]['physics_steps']} physics steps; "
+          "predictors on emulated vision 100 ms / 50 cycles")
+    print(f"  {'set-up':36s}{'loop ms':>9s}{'bare ms':>9s}{'us/cycle':>10s}{'RTF':>7s}{'loop/bare':>11s}{'aim':>7s}")
+    for r in rows:
+        ok = "ok" if r["loop_over_bare"] <= r["aim"] else "MISSED"
+        print(f"  {r['setup']:36s}{r['loop_s'] * 1e3:9.1f}{r['bare_mj_step_s'] * 1e3:9.1f}{r['python_us_per_cycle']:10.1f}"
+              f"{r['real_time_factor']:7.1f}{r['loop_over_bare']:10.2f}x  <= {r['aim']:.1f}x {ok}")
+    worst = max(r["replay_end_difference_m"] for r in rows)
+    print(f"  (bare loops replay each loop's voltages; carriages at the last cycle differ by at most "
+          f"{worst * 1e6:.2f} um; us/cycle = the Python around the physics)")
+    return {"loop": {r["setup"]: r for r in rows}, "loop_over_bare": {r["setup"]: r["loop_over_bare"] for r in rows}}
 
 
-if __name__ == "__main__":
+if __name__ == "__main__":  # pragma: no cover
     main()

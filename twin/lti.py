@@ -56,12 +56,25 @@ class DiscreteTF:
         """Rest at output y0 (an integrating plant can rest anywhere)."""
         self._u = np.zeros(self.delay + len(self.num) - 1)   # u(k), u(k-1), ...
         self._y = np.full(len(self.den) - 1, float(y0))       # y(k), y(k-1), ...
-        # fixed views for step(), which runs every cycle: slicing anew each call was most of
-        # its cost (the arrays are only ever written in place, so the views stay true)
+        self._bind_views()
+
+    # fixed views for step(), which runs every cycle: slicing anew each call was most of its
+    # cost (the state arrays are only ever written in place, so the views stay true); a copy
+    # or a pickle gets views of its own arrays
+    _VIEWS = ("_u_tail", "_u_new", "_u_old", "_y_new", "_y_old", "_den_tail")
+
+    def _bind_views(self) -> None:
         self._u_tail = self._u[self.delay - 1:]
         self._u_new, self._u_old = self._u[1:], self._u[:-1]
         self._y_new, self._y_old = self._y[1:], self._y[:-1]
         self._den_tail = self.den[1:]
+
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
 
     @property
     def output(self) -> float:

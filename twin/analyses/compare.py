@@ -8,6 +8,11 @@ A set-up is named like ``metrics.json``'s controller field, plus the sensor:
 - ``modified-smith/interp2+corrector`` (any prediction, with or without ``+corrector``);
 - any vision set-up + ``@continuous``: the same controller on emulated vision taken every
   cycle with no delay, the yardstick for what the camera's timing costs.
+
+The set-ups run in parallel over ``--workers`` processes (:class:`~twin.analyses.engine.Pool`,
+default: the cores this process may use), the rendered ones first so the cheap ones fill
+in at the end; the table is in the order asked for and every number is the one a serial
+run gives (each set-up is one deterministic run, wherever it runs).
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ import numpy as np
 
 from ..errors import UsageError
 from ..paths import atomic_write_text, check_writable
-from ..progress import cycle_progress
+from ..progress import cycle_progress, progress_bar
 from ..scenario import PATH_PREDICTIONS, Scenario, load_scenario
 
 __all__ = ["setup_overrides", "compare", "format_table", "plot_compare", "DEFAULT_SETUPS",
@@ -63,15 +68,47 @@ def setup_overrides(name: str, s: Scenario) -> dict:
                      f"with PREDICTION one of {', '.join(PATH_PREDICTIONS)}")
 
 
-def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None):
-    """Run every set-up; returns a list of (name, RunResult, metrics)."""
+def _run_setup(task):
+    """One set-up (a pool task): ``(index, name, scenario)`` -> ``(index, name, result, metrics)``."""
     from ..sim.loop import simulate  # noqa: PLC0415
     from ..sim.metrics import compute_metrics  # noqa: PLC0415
+    i, name, sc = task[:3]
+    progress = task[3] if len(task) > 3 else None
+    r = simulate(sc, progress=progress)
+    return i, name, r, compute_metrics(r)
+
+
+def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None, workers: int = 1, done=None):
+    """Run every set-up; returns a list of (name, RunResult, metrics) in the order asked for.
+
+    Parameters
+    ----------
+    s : Scenario
+    setups : sequence of str
+    progress : callable, optional
+        ``progress(name, i, n) -> cycle callback`` for a serial run (one bar per set-up).
+    workers : int
+        Processes to run the set-ups on; 1: one after another here.
+    done : callable, optional
+        ``done(name)`` as each set-up finishes (a parallel run's progress).
+    """
     runs = [(name, s.replace(**setup_overrides(name, s))) for name in setups]  # validate all first
-    out = []
-    for i, (name, sc) in enumerate(runs):
-        r = simulate(sc, progress=progress(name, i, len(runs)) if progress else None)
-        out.append((name, r, compute_metrics(r)))
+    if workers <= 1 or len(runs) <= 1:
+        out = []
+        for i, (name, sc) in enumerate(runs):
+            out.append(_run_setup((i, name, sc, progress(name, i, len(runs)) if progress else None))[1:])
+            if done:
+                done(name)
+        return out
+    from .engine import Pool  # noqa: PLC0415
+    # the rendered set-ups are the long ones: first, so the short ones fill the gaps at the end
+    order = sorted(range(len(runs)), key=lambda i: runs[i][1].sensor.kind != "camera")
+    out = [None] * len(runs)
+    with Pool(workers) as pool:
+        for i, name, r, m in pool.map_unordered(_run_setup, [(i, *runs[i]) for i in order]):
+            out[i] = (name, r, m)
+            if done:
+                done(name)
     return out
 
 
@@ -169,6 +206,17 @@ def add_arguments(q, scenario_args) -> None:
                    help="set-ups, default: " + ",".join(DEFAULT_SETUPS))
     q.add_argument("--out", metavar="DIR", help="output folder (default results/compare-SCENARIO)")
     q.add_argument("--rerun", metavar="FILE.rrd", help="also write a recording with every tool path")
+    q.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes to run the set-ups on (default: the cores available; 1: one after another)")
+
+
+def _workers(asked: int | None, n_setups: int) -> int:
+    if asked is not None and asked < 1:
+        raise UsageError(f"--workers {asked}: give at least 1 (1 runs the set-ups one after another)")
+    if asked is None:
+        from ..sensing.frame_worker import usable_cores  # noqa: PLC0415
+        asked = usable_cores()
+    return max(1, min(asked, n_setups))
 
 
 def run_command(args) -> int:
@@ -177,11 +225,17 @@ def run_command(args) -> int:
     out = Path(args.out) if args.out else Path("results") / f"compare-{s.name}"
     check_writable(out, "--out")
     check_writable(args.rerun, "--rerun", is_dir=False)
+    workers = _workers(args.workers, len(setups))
 
     def progress(name, i, n):
         return cycle_progress(f"[{i + 1}/{n}] {name}", s.n_cycles)
 
-    rows = compare(s, setups, progress)
+    if workers > 1:
+        bar = progress_bar(len(setups), f"{len(setups)} set-ups on {workers} processes", "set-up")
+        rows = compare(s, setups, workers=workers, done=lambda name: bar.update(1))
+        bar.close()
+    else:
+        rows = compare(s, setups, progress)
     out.mkdir(parents=True, exist_ok=True)
     print(format_table(rows))
     write_csv(rows, out / "compare.csv")

@@ -74,13 +74,18 @@ class CoulombTF(DiscreteTF):
         # the threshold on the velocity increment: friction voltage through the numerator
         self._friction = self._coulomb_v * float(np.sum(self.num))
 
+    _VIEWS = DiscreteTF._VIEWS + ("_dy_head", "_dy_new", "_dy_old", "_dv_tail")
+
     def reset(self, y0: float = 0.0) -> None:
-        super().reset(y0)
         self._dy = np.zeros(max(len(self.den_velocity) - 1, 1))
+        super().reset(y0)
+        self._y_now = float(y0)
+
+    def _bind_views(self) -> None:
+        super()._bind_views()
         self._dy_head = self._dy[: len(self.den_velocity) - 1]
         self._dy_new, self._dy_old = self._dy[1:], self._dy[:-1]
         self._dv_tail = self.den_velocity[1:]
-        self._y_now = float(y0)
 
     @property
     def output(self) -> float:

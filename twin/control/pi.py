@@ -56,19 +56,28 @@ class PILaw:
     def update(self, error_m: np.ndarray, feedforward_v: np.ndarray | float = 0.0) -> np.ndarray:
         """Voltage for this cycle from the error (m) plus any feedforward (V)."""
         # plain Python floats per axis: on two-element arrays numpy's per-call overhead is
-        # most of the cost of the whole control law
-        errors = np.asarray(error_m, dtype=float).tolist()
-        ffs = ([float(feedforward_v)] * self.n_axes if np.isscalar(feedforward_v)
-               else np.asarray(feedforward_v, dtype=float).tolist())
+        # most of the cost of the whole control law (the loop hands arrays and 0.0)
+        # (tolist gives Python floats of any float array, the same numbers as a float64 copy)
+        errors = error_m.tolist() if isinstance(error_m, np.ndarray) else np.asarray(error_m, dtype=float).tolist()
+        if isinstance(feedforward_v, (float, int)):
+            ffs = (float(feedforward_v),) * self.n_axes
+        elif isinstance(feedforward_v, np.ndarray):
+            ffs = feedforward_v.tolist()
+        else:
+            ffs = np.asarray(feedforward_v, dtype=float).ravel().tolist() if not np.isscalar(feedforward_v) else (
+                (float(feedforward_v),) * self.n_axes)
         kc, ki_dt, limit, integral = self.kc, self.ki_dt, self.limit, self._integral
         out = []
-        for i, (e, ff) in enumerate(zip(errors, ffs)):
-            trial = integral[i] + ki_dt * e
+        i = 0
+        for e, ff in zip(errors, ffs):
+            held = integral[i]
+            trial = held + ki_dt * e
             u = kc * e + trial + ff
             # integrate only inside the limit, or where the error pulls the output back
             if abs(u) > limit and u * e > 0.0:
-                u -= trial - integral[i]
+                u -= trial - held
             else:
                 integral[i] = trial
             out.append(limit if u > limit else (-limit if u < -limit else u))
+            i += 1
         return np.array(out)

@@ -107,6 +107,10 @@ class XYTable:
         self._carriage_q = _strided_view(d.qpos, self._qa["carriage"])
         self._rotor_dofs = [self._dof[f"{a}_rotor"] for a in AXES]
         self._rotor_v = _strided_view(d.qvel, np.array(self._rotor_dofs))
+        self._nut_q = _strided_view(d.qpos, self._qa["nut"])
+        self._bow_q = _strided_view(d.qpos, self._qa["straightness"])
+        self._eq_data = m.eq_data           # a view: the lead polynomial is rewritten in place
+        self._powers = np.arange(5)
         self._friction_varies = friction_varies(self.machine)
         self._apply_drive()
         self._apply_geometry()
@@ -261,12 +265,13 @@ class XYTable:
         Nut link: with backlash, how far the carriage sits outside the play; without it,
         carriage - nut.
         """
-        q, m = self.data.qpos, self.model
-        rotor, nut, carriage, bow = (q[self._qa[j]] for j in ("rotor", "nut", "carriage", "straightness"))
-        lead = m.eq_data[self._eq_lead, :5]          # nut = sum_i c_i rotor^i (MuJoCo's joint coupling)
+        # the fixed views onto qpos and eq_data, read as the index arrays would (same numbers)
+        rotor, nut, carriage, bow = self._rotor_q, self._nut_q, self._carriage_q, self._bow_q
+        eq = self._eq_data
+        lead = eq[self._eq_lead, :5]                 # nut = sum_i c_i rotor^i (MuJoCo's joint coupling)
         out = np.empty(6)
-        out[0:2] = nut - np.einsum("ai,ai->a", lead, rotor[:, None] ** np.arange(5))
+        out[0:2] = nut - np.einsum("ai,ai->a", lead, rotor[:, None] ** self._powers)
         gap = carriage - nut
         out[2:4] = gap if self._half_play <= 0 else np.sign(gap) * np.maximum(0.0, np.abs(gap) - self._half_play)
-        out[4:6] = bow - m.eq_data[self._eq_bow, 2] * carriage ** 2
+        out[4:6] = bow - eq[self._eq_bow, 2] * carriage ** 2
         return out

@@ -178,6 +178,7 @@ class CameraSensor(Sensor):
         self._vel = np.zeros(6)
         self._px_per_m = np.linalg.inv(np.asarray(calibration.a_m_per_px, dtype=float))
         self._in_flight: deque = deque()      # (capture cycle, truth) of frames at the worker
+        self._job_data = None                 # a worker's own MjData for the poses it is sent
         self.wait_s = 0.0
         self.worker = None
         if render_worker == "process" or (render_worker == "auto" and usable_cores() >= 2
@@ -187,8 +188,9 @@ class CameraSensor(Sensor):
             # the worker gets the model as it is now (the machine's geometry applied) and
             # the camera's noise stream, and uses them as the loop would
             self.worker = FrameWorker.acquire({
-                "model": camera.model, "sensor_cfg": sensor_cfg, "rng": camera.rng, "method": method,
-                "calibration": calibration, "control_period_s": self.dt, "record_scale": self.record_scale})
+                "build": worker_sensor, "model": camera.model, "sensor_cfg": sensor_cfg, "rng": camera.rng,
+                "method": method, "calibration": calibration, "control_period_s": self.dt,
+                "record_scale": self.record_scale})
             self._finalizer = weakref.finalize(self, self.worker.release)
 
     @classmethod
@@ -252,6 +254,18 @@ class CameraSensor(Sensor):
         self.last_shown_m, self.last_error_m = shown, error
         self._keep(c, small, det)
         self._add_frame(c, pos, ok, truth)
+
+    def measure_job(self, job: tuple) -> tuple:
+        """The worker's side of :meth:`_job`: film the pose on its own data, measure, and
+        answer ``(k, position, valid, small frame, detection, shown, error vector)``."""
+        k, shown, qpos, velocity, tool_estimate = job
+        if self._job_data is None:
+            self._job_data = mujoco.MjData(self.camera.model)
+        data = self._job_data
+        data.qpos[:] = qpos
+        mujoco.mj_kinematics(self.camera.model, data)   # the pose the loop's data had
+        pos, ok, frame, det = self.measure_shown(data, shown, velocity, tool_estimate)
+        return k, pos, ok, self.small_frame(frame), det, shown, self.last_error_m
 
     def log_array(self) -> np.ndarray:
         # the frames still at the worker are measured as in the loop: they are logged
@@ -333,3 +347,11 @@ class CameraSensor(Sensor):
         c = self.camera.principal_px
         s = self.record_scale
         return ((c[0] + 0.5) / s - 0.5, (c[1] + 0.5) / s - 0.5)
+
+
+def worker_sensor(setup: dict) -> CameraSensor:
+    """A :class:`FrameWorker`'s own camera sensor, measuring in-line what the loop sends it."""
+    parts = build_camera_parts(setup["model"], setup["sensor_cfg"], setup["rng"], setup["method"],
+                               setup["calibration"])
+    return CameraSensor(MeasurementSchedule(), *parts, setup["control_period_s"],
+                        record_scale=setup["record_scale"], render_worker="off")

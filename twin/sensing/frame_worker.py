@@ -75,8 +75,8 @@ class FrameWorker:
 
     @classmethod
     def acquire(cls, setup: dict) -> "FrameWorker":
-        """An idle worker (or a new one) given a new sensor to run: ``setup`` is what
-        :func:`_build` needs (model, sensor config, noise stream, calibration, ...)."""
+        """An idle worker (or a new one) given a new sensor to run: ``setup["build"](setup)``
+        makes it in the worker (see :func:`_serve`)."""
         worker = _IDLE.pop() if _IDLE else cls()
         worker._ready = False
         worker.wait_s = 0.0
@@ -115,7 +115,7 @@ class FrameWorker:
         self._conn.send(msg)
 
     def submit(self, job: tuple) -> None:
-        """Measure one frame: ``job`` as :meth:`CameraSensor.measure_job` takes it."""
+        """Measure one frame: ``job`` as the worker's ``measure_job`` takes it."""
         self._conn.send(("frame", job))
         self.in_flight += 1
 
@@ -166,31 +166,20 @@ def _close_all() -> None:
         w.close()
 
 
-def _build(setup: dict):
-    """The worker's own camera sensor, measuring in-line (its frames are the loop's)."""
-    import mujoco  # noqa: PLC0415
-
-    from .camera_sensor import CameraSensor, build_camera_parts  # noqa: PLC0415
-    from .timing import MeasurementSchedule  # noqa: PLC0415
-
-    model = setup["model"]
-    parts = build_camera_parts(model, setup["sensor_cfg"], setup["rng"], setup["method"], setup["calibration"])
-    sensor = CameraSensor(MeasurementSchedule(), *parts, setup["control_period_s"],
-                          record_scale=setup["record_scale"], render_worker="off")
-    return sensor, mujoco.MjData(model)
-
-
 def main(fd: int) -> None:  # pragma: no cover - runs in the worker process
     """The worker process: serve the socket ``fd`` until told to close or the loop goes."""
     _serve(Connection(fd))
 
 
 def _serve(conn) -> None:  # pragma: no cover - runs in the worker process
-    """The worker's loop: set-up, reset, frame, close messages, answered in order."""
-    import mujoco  # noqa: PLC0415
+    """The worker's loop: set-up, reset, frame, close messages, answered in order.
 
+    A set-up names its own builder (``setup["build"]``, a top-level function that pickle
+    sends by name), so this module knows nothing of what is measured: the builder returns
+    an object with ``reset()``, ``measure_job(job)`` and ``close()``.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the loop decides what a Ctrl-C stops
-    sensor = data = None
+    meter = None
     while True:
         try:
             msg = conn.recv()
@@ -201,20 +190,17 @@ def _serve(conn) -> None:  # pragma: no cover - runs in the worker process
             break
         try:
             if kind == "setup":
-                if sensor is not None:
-                    sensor.close()
-                sensor, data = _build(msg[1])
+                if meter is not None:
+                    meter.close()
+                meter = None
+                meter = msg[1]["build"](msg[1])
                 conn.send(("ready",))
             elif kind == "reset":
-                sensor.reset()
+                meter.reset()
             elif kind == "frame":
-                k, shown, qpos, velocity, tool_estimate = msg[1]
-                data.qpos[:] = qpos
-                mujoco.mj_kinematics(sensor.camera.model, data)
-                pos, ok, frame, det = sensor.measure_shown(data, shown, velocity, tool_estimate)
-                conn.send(("frame", (k, pos, ok, sensor.small_frame(frame), det, shown, sensor.last_error_m)))
+                conn.send(("frame", meter.measure_job(msg[1])))
         except Exception as exc:  # noqa: BLE001 - handed to the loop, which raises it
             conn.send(("error", exc))
-    if sensor is not None:
-        sensor.close()
+    if meter is not None:
+        meter.close()
     conn.close()

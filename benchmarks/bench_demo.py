@@ -1,0 +1,61 @@
+"""``make demo`` in parallel against its serial run.
+
+Both are the demo's own command, ``twin compare as-built`` with its plot and recording,
+timed from outside as a user waits for it:
+
+- serial: the set-ups one after another, every frame rendered in the loop
+  (``--workers 1 --set sensor.render_worker="off"``: the demo before the set-ups ran in
+  parallel);
+- parallel: the demo as it runs now (set-ups over the cores, frames beside the loop).
+
+The two tables must be the same (the runs are deterministic wherever they run).
+
+Run ``python -m benchmarks.bench_demo`` (or ``make bench``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+__all__ = ["AIM", "measure", "main"]
+
+AIM = 0.6
+DEMO = ["compare", "as-built"]
+
+
+def _twin(args: list[str], out: Path) -> tuple[float, dict]:
+    cmd = [sys.executable, "-m", "twin.cli", *DEMO, "--out", str(out), "--rerun", str(out / "as-built.rrd"), *args]
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=dict(os.environ))
+    wall = time.perf_counter() - t0
+    table = json.loads((out / "compare.json").read_text())
+    return wall, {n: (m["rms_planar_error_um"], m["max_planar_error_um"]) for n, m in table.items()}
+
+
+def measure() -> dict:
+    with tempfile.TemporaryDirectory(prefix="twin-bench-demo-") as tmp:
+        serial_s, serial = _twin(["--workers", "1", "--set", 'sensor.render_worker="off"'], Path(tmp) / "serial")
+        parallel_s, parallel = _twin([], Path(tmp) / "parallel")
+    return {"serial_s": serial_s, "parallel_s": parallel_s, "demo_parallel_over_serial": parallel_s / serial_s,
+            "same_table": serial == parallel, "table_um": parallel}
+
+
+def main() -> dict:
+    r = measure()
+    print("make demo (twin compare as-built, 6 set-ups, plot and recording), wall time from outside:")
+    print(f"  serial (one set-up after another, frames in the loop)  {r['serial_s']:7.1f} s")
+    print(f"  parallel (set-ups over the cores, frames beside)        {r['parallel_s']:7.1f} s")
+    ok = "ok" if r["demo_parallel_over_serial"] <= AIM else "MISSED"
+    print(f"  parallel / serial {r['demo_parallel_over_serial']:.2f}x  (aim <= {AIM}x: {ok}); "
+          f"same table: {'yes' if r['same_table'] else 'NO'}")
+    return r
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()
