@@ -36,7 +36,7 @@ from twin.sim.metrics import compute_metrics
 __all__ = ["ROI_PX", "measure_frame", "measure_beside", "measure_loop", "main"]
 
 #: the region of interest the benchmark reads out (the target needs 184 px at 640 x 480)
-ROI_PX = 256
+ROI_PX = 192
 CAMERA = ['sensor.kind="camera"', "sensor.delay_ms=100", 'controller.kind="smith"']
 
 
@@ -48,13 +48,18 @@ def _camera_parts(width=640, height=480, roi_px=0):
 
 
 def measure_frame(width: int = 640, height: int = 480, n: int = 40, roi_px: int = 0) -> dict:
-    """Median per-measurement cost (ms) of each stage, and of a bare full-frame render."""
+    """Median per-measurement cost (ms) of each stage, and of a bare full-frame render.
+
+    ``total`` is the measurement as the sensor makes it (draw, upload, capture with the
+    noise drawn beside the render, detect); ``render`` and ``image`` are the capture's two
+    parts timed one after the other, for the breakdown.
+    """
     _, parts = _camera_parts(width, height, roi_px)
     sensor, plant = parts.sensor, parts.plant
     plant.reset([0.0, 0.0])
     data = plant.data
     cam, lcd, det = sensor.camera, sensor.display, sensor.detector
-    stages = {k: [] for k in ("draw", "upload", "render", "image", "detect", "total", "bare_render")}
+    stages = {k: [] for k in ("draw", "upload", "capture", "detect", "total", "render", "image", "bare_render")}
     for i in range(n):
         target = np.array([1e-3 * np.sin(0.1 * i), 0.5e-3 * np.cos(0.1 * i)])
         # the stages of CameraSensor.measure_shown, one by one (the tool at the origin)
@@ -65,19 +70,23 @@ def measure_frame(width: int = 640, height: int = 480, n: int = 40, roi_px: int 
         lcd.sync(cam.context_for(window))
         t2 = time.perf_counter()
         mujoco.mj_camlight(plant.model, data)
-        raw = cam._raw(data, None, window)
+        frame = cam.capture(data, None, window)
         t3 = time.perf_counter()
-        frame = cam._expose(raw)
-        t4 = time.perf_counter()
         d = det.detect(frame)
-        t5 = time.perf_counter()
+        t4 = time.perf_counter()
         assert d.valid, d.reason
+        # the capture's parts, one after the other
+        r0 = time.perf_counter()
+        raw = cam._raw(data, None, window)
+        r1 = time.perf_counter()
+        cam._expose(raw, cam._draw_noise(cam._next_seed(), raw.shape))
+        r2 = time.perf_counter()
         # the baseline, interleaved so both see the same machine load
         b0 = time.perf_counter()
         cam.renderer.update_scene(data, camera=cam.cam_id)
         cam.renderer.render()
         b1 = time.perf_counter()
-        for k, v in zip(stages, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t5 - t0, b1 - b0)):
+        for k, v in zip(stages, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t4 - t0, r1 - r0, r2 - r1, b1 - b0)):
             stages[k].append(v * 1e3)
     uploads = lcd.uploads
     sensor.close()
@@ -187,9 +196,11 @@ def measure_loop(duration_s: float = 10.0, repeats: int = 2) -> dict:
 
 def main() -> dict:
     """Print the benchmark tables; returns the figures for ``results/bench.json``."""
-    print("camera measurement cost (median ms per frame; ratio against a bare full-frame Renderer.render())")
+    print("camera measurement cost (median ms per frame; ratio against a bare full-frame Renderer.render(); "
+          "render + image = the capture's parts one after the other)")
     rows = [measure_frame(320, 240), measure_frame(640, 480), measure_frame(640, 480, roi_px=ROI_PX)]
-    keys = ("size", "draw", "upload", "render", "image", "detect", "total", "bare_render", "ratio_to_bare_render")
+    keys = ("size", "draw", "upload", "capture", "detect", "total", "bare_render", "ratio_to_bare_render",
+            "render", "image")
     print("  ".join(f"{k:>13}" for k in keys))
     for r in rows:
         print("  ".join(f"{r[k]:>13}" if isinstance(r[k], str) else f"{r[k]:>13.2f}" for k in keys))

@@ -4,7 +4,7 @@
   errors on; at each pose the camera path measures the tool point and the encoder +
   nominal-kinematics path says where it believes it is; both against the truth.
 - :func:`compare_methods`: the vision methods of :mod:`twin.sensing.vision` on the same frames.
-- :func:`accuracy_table`: accuracy against camera resolution, read noise and averaging N.
+- :func:`accuracy_table`: accuracy against camera resolution, read noise, averaging N and region of interest.
 
 Run ``python -m twin.analyses.accuracy`` for all three as tables.
 """
@@ -207,28 +207,32 @@ def compare_methods(n_poses: int = 30, seed: int = 0, methods=METHODS, sensor: d
 
 def accuracy_table(resolutions=((320, 240), (640, 480), (1280, 960)), noises=(0.0, 2.0, 5.0, 10.0, 20.0),
                    averaging=(1, 4, 16), n_poses: int = 20, seed: int = 0, averaging_noise_dn: float = 10.0,
-                   offset_mm: float = 2.0) -> list[dict]:
-    """Accuracy against camera resolution, read noise and frames averaged (one factor at a time).
+                   offset_mm: float = 2.0, rois=(192, 256)) -> list[dict]:
+    """Accuracy against camera resolution, read noise, frames averaged and region of interest
+    (one factor at a time).
 
-    Around the default camera (640 x 480, 2 DN read noise, shot noise on, N = 1): the
-    resolution rows change only the resolution (same lens, so smaller pixels), the noise
-    rows only the read noise, the averaging rows N at ``averaging_noise_dn`` read noise.
-    Static poses as in :func:`compare_methods`.
+    Around the default camera (640 x 480, 2 DN read noise, shot noise on, N = 1, full
+    frame): the resolution rows change only the resolution (same lens, so smaller pixels),
+    the noise rows only the read noise, the averaging rows N at ``averaging_noise_dn`` read
+    noise, the region-of-interest rows only ``roi_px`` (the window placed from the encoders,
+    as in the loop).  Static poses as in :func:`compare_methods`.
 
     Returns
     -------
     list of dict
-        ``width``, ``height``, ``um_per_px``, ``read_noise_dn``, ``N``, ``rms_um``,
-        ``max_um``, ``lost``, ``frame_ms`` (render + detect of one frame).
+        ``width``, ``height``, ``roi_px``, ``um_per_px``, ``read_noise_dn``, ``N``,
+        ``rms_um``, ``max_um``, ``lost``, ``frame_ms`` (render + detect of one frame).
     """
-    configs = [(w, h, 2.0, 1) for w, h in resolutions]
-    configs += [(640, 480, n, 1) for n in noises if n != 2.0]
-    configs += [(640, 480, averaging_noise_dn, n) for n in averaging]
+    configs = [(w, h, 2.0, 1, 0) for w, h in resolutions]
+    configs += [(640, 480, n, 1, 0) for n in noises if n != 2.0]
+    configs += [(640, 480, averaging_noise_dn, n, 0) for n in averaging]
+    configs += [(640, 480, 2.0, 1, r) for r in rois]
     poses, offs = random_poses(n_poses, seed, offset_mm=offset_mm)
     rows = []
     table = XYTable()
-    for w, h, noise, n_avg in configs:
-        cfg = replace(SensorConfig(kind="camera"), camera_width_px=w, camera_height_px=h, read_noise_dn=noise)
+    for w, h, noise, n_avg, roi in configs:
+        cfg = replace(SensorConfig(kind="camera"), camera_width_px=w, camera_height_px=h, read_noise_dn=noise,
+                      roi_px=roi)
         s = camera_sensor_on(table, cfg, np.random.default_rng([seed, 3]))
         errs, lost, t_frames, frames = [], 0, 0.0, 0
         for i, (p, o) in enumerate(zip(poses, offs)):
@@ -237,7 +241,7 @@ def accuracy_table(resolutions=((320, 240), (640, 480), (1280, 960)), noises=(0.
             meas = []
             for _ in range(n_avg):
                 t0 = time.perf_counter()
-                pos, ok, _, _ = s.measure(table.data, float(i), truth + o)
+                pos, ok, _, _ = s.measure(table.data, float(i), truth + o, table.encoder_position_m())
                 t_frames += time.perf_counter() - t0
                 frames += 1
                 if ok:
@@ -247,7 +251,7 @@ def accuracy_table(resolutions=((320, 240), (640, 480), (1280, 960)), noises=(0.
             else:
                 lost += 1
         st = _stats(np.array(errs).reshape(-1, 2))
-        rows.append({"width": w, "height": h, "um_per_px": round(s.calibration.scale_um_per_px, 2),
+        rows.append({"width": w, "height": h, "roi_px": roi, "um_per_px": round(s.calibration.scale_um_per_px, 2),
                      "read_noise_dn": noise, "N": n_avg, "rms_um": st["rms_um"], "max_um": st["max_um"],
                      "lost": lost, "frame_ms": t_frames / max(frames, 1) * 1e3})
         s.close()
@@ -320,7 +324,7 @@ def main(argv=None) -> int:
         print("\nvision methods (same frames):")
         print(format_rows(compare_methods(n_poses=10 if a.quick else 30)))
     if "table" in only:
-        print("\naccuracy vs resolution / read noise / averaging N:")
+        print("\naccuracy vs resolution / read noise / averaging N / region of interest:")
         print(format_rows(accuracy_table(n_poses=8 if a.quick else 20)))
     return 0
 

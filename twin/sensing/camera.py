@@ -38,6 +38,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+from concurrent.futures import ThreadPoolExecutor
 
 import cv2
 import mujoco
@@ -107,6 +108,17 @@ def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Rend
     except Exception as exc:
         raise BackendError(f"{BACKEND_HINTS[backend]} [{_one_line(exc)}]") from None
     return renderer
+
+
+_NOISE_THREAD = None
+
+
+def _noise_thread():
+    """The one helper thread that draws frame noise beside the rendering."""
+    global _NOISE_THREAD
+    if _NOISE_THREAD is None:
+        _NOISE_THREAD = ThreadPoolExecutor(1, thread_name_prefix="twin-frame-noise")
+    return _NOISE_THREAD
 
 
 @contextlib.contextmanager
@@ -229,7 +241,7 @@ class TableCamera:
             w, h = self.roi_size
             self._roi = _Readout(model, min(w + 2 * self._pad, self.width), min(h + 2 * self._pad, self.height),
                                  (self.width, self.height))
-        self._noise = {}
+        self._noise = {}           # unit-noise buffers by frame shape, reused frame to frame
         self._shot_lut = None
         self.renders = 0
 
@@ -340,25 +352,35 @@ class TableCamera:
 
     def expose(self, irradiance: np.ndarray) -> np.ndarray:
         """Sensor noise and 8-bit quantisation of a noise-free image."""
-        return self._expose(np.array(irradiance, dtype=np.float32))     # a copy: the input is kept
+        img = np.array(irradiance, dtype=np.float32)          # a copy: the input is kept
+        return self._expose(img, self._draw_noise(self._next_seed(), img.shape))
 
-    def _buffer(self, shape) -> np.ndarray:
+    def _next_seed(self) -> int | None:
+        """This frame's noise seed from the camera's stream (None: a noiseless sensor)."""
+        if self.read_noise_dn > 0 or self.shot_noise:
+            return int(self.rng.integers(2**31 - 1))
+        return None
+
+    def _draw_noise(self, seed: int | None, shape) -> np.ndarray | None:
+        """Unit Gaussian noise for a frame of ``shape``, from ``seed``."""
+        if seed is None:
+            return None
+        # OpenCV's generator is ~5x faster than numpy's for a full frame; it is re-seeded
+        # from our stream every frame, so runs stay reproducible (the seed is per thread)
         buf = self._noise.get(shape)
         if buf is None:
             buf = self._noise[shape] = np.empty(shape, np.float32)
+        cv2.setRNGSeed(seed)
+        cv2.randn(buf, 0.0, 1.0)
         return buf
 
-    def _expose(self, img: np.ndarray) -> np.ndarray:
-        """:meth:`expose` of a float32 image (overwritten) or of the uint8 render itself."""
-        if self.read_noise_dn > 0 or self.shot_noise:
-            # OpenCV's generator is ~5x faster than numpy's for a full frame; it is
-            # re-seeded from our stream every frame, so runs stay reproducible
-            cv2.setRNGSeed(int(self.rng.integers(2**31 - 1)))
-            noise = self._buffer(img.shape)
-            cv2.randn(noise, 0.0, 1.0)
+    def _expose(self, img: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
+        """:meth:`expose` of a float32 image (overwritten) or of the uint8 render itself, with
+        the frame's unit noise (overwritten)."""
+        if noise is not None:
             if self.shot_noise and img.dtype == np.uint8:
-                # 256 grey levels, 256 sigmas: the same float32 operations on a table
-                noise *= self._sigma_table()[img]
+                # 256 grey levels, 256 sigmas: the same float32 operations, on a table
+                noise *= cv2.LUT(img, self._sigma_table())
             elif self.shot_noise:
                 noise *= cv2.sqrt(img * np.float32(255.0 / self.full_well_e) + np.float32(self.read_noise_dn ** 2))
             else:
@@ -379,8 +401,22 @@ class TableCamera:
         return self._shot_lut
 
     def capture(self, data: mujoco.MjData, velocity_m_s=None, window=None) -> np.ndarray:
-        """One camera frame: uint8, height x width (or the window's h x w)."""
-        return self._expose(self._raw(data, velocity_m_s, window))
+        """One camera frame: uint8, height x width (or the window's h x w).
+
+        The frame's noise does not depend on the picture, so it is drawn on a helper thread
+        while the frame renders (OpenCV lets go of the GIL; the seed is taken from the
+        stream first, as before, so the numbers are the same).
+        """
+        seed = self._next_seed()
+        if seed is None:
+            return self._expose(self._raw(data, velocity_m_s, window), None)
+        x0, y0, w, h = window or self.full_window
+        noise = _noise_thread().submit(self._draw_noise, seed, (h, w))
+        try:
+            raw = self._raw(data, velocity_m_s, window)
+        finally:
+            unit = noise.result()
+        return self._expose(raw, unit)
 
     def field_of_view_m(self, distance_m: float) -> np.ndarray:
         """Width and height of the field seen at a distance (ideal pinhole)."""

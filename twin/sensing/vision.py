@@ -78,6 +78,18 @@ class Detection:
         return np.array([self.u, self.v])
 
 
+def _median_of_16ths(small: np.ndarray) -> float:
+    """``np.median`` of a 4x-shrunk 8-bit frame, by counting: every value is a mean of 16
+    integers, so a whole number of 16ths, exactly (the median a fifth of the cost)."""
+    counts = np.bincount((small * np.float32(16.0)).astype(np.int32).ravel(), minlength=16 * 255 + 1)
+    n = small.size
+    below = np.cumsum(counts)
+    lo = int(np.searchsorted(below, (n - 1) // 2, side="right"))     # the (n-1)//2-th value, 0-based
+    hi = int(np.searchsorted(below, n // 2, side="right"))
+    # the mean of the two middle values, as np.median takes it (float32: exact for 16ths)
+    return float((np.float32(lo / 16.0) + np.float32(hi / 16.0)) / np.float32(2.0))
+
+
 class TargetDetector:
     """Sub-pixel target location with an explicit "target lost" result.
 
@@ -140,12 +152,15 @@ class TargetDetector:
         self.template_center = c
 
     # -- stages -------------------------------------------------------------------------
-    def _coarse(self, img: np.ndarray):
-        """(Detection with the verdict, window (x0, y0, x1, y1), background level)."""
+    def _coarse(self, img: np.ndarray, levels_8bit: bool = False):
+        """(Detection with the verdict, window (x0, y0, x1, y1), background level).
+
+        ``levels_8bit``: ``img`` holds the integer grey levels of an 8-bit frame.
+        """
         h, w = img.shape
         s = COARSE_SCALE
         small = cv2.resize(img, (w // s, h // s), interpolation=cv2.INTER_AREA)
-        bg = float(np.median(small))
+        bg = _median_of_16ths(small) if levels_8bit and h % s == 0 and w % s == 0 else float(np.median(small))
         peak = float(small.max())
         if peak - bg < self.min_contrast_dn:
             return Detection(False, reason="no target", contrast_dn=peak - bg), None, bg
@@ -178,8 +193,9 @@ class TargetDetector:
         img = np.asarray(image)
         if img.ndim == 3:
             img = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
+        levels_8bit = img.dtype == np.uint8
         img = img.astype(np.float32, copy=False)
-        verdict, box, _ = self._coarse(img)
+        verdict, box, _ = self._coarse(img, levels_8bit)
         if not verdict.valid:
             return verdict
         x0, y0, x1, y1 = box

@@ -1,0 +1,92 @@
+"""The loop's fast paths give the numbers of the plain forms they replace, to the bit.
+
+- Lagrange weights on Python floats against the array form they replaced;
+- a Smith predictor that keeps its polynomial's nodes between samples against one that
+  rebuilds them every cycle (what it does once its streams are handed out);
+- a transfer function copied or pickled steps on as the original;
+- ``twin compare``'s set-ups in parallel give the serial table.
+"""
+
+import copy
+import pickle
+
+import numpy as np
+import pytest
+
+from twin.analyses.compare import compare
+from twin.control.friction_model import CoulombTF
+from twin.control.path_prediction import lagrange_weights
+from twin.control.smith import SmithPredictor
+from twin.lti import EQ_5_1, EQ_5_3
+from twin.scenario import load_scenario
+from twin.sensing.timing import Measurement
+
+
+def _array_form(t_nodes, t_eval):
+    """lagrange_weights as it was: numpy arrays, np.prod over np.delete."""
+    t = np.asarray(t_nodes, dtype=float)
+    n = t.size
+    if n == 1:
+        return np.ones(1)
+    origin, scale = t.max(), (t.max() - t.min()) / (n - 1)
+    x, xe = (t - origin) / scale, (float(t_eval) - origin) / scale
+    diff = x[:, None] - x[None, :]
+    num = xe - x
+    return np.array([np.prod(np.delete(num, i)) / np.prod(diff[i, np.arange(n) != i]) for i in range(n)])
+
+
+def test_lagrange_weights_are_the_array_forms():
+    rng = np.random.default_rng(0)
+    for n in range(1, 6):
+        for _ in range(2000):
+            t = np.sort(rng.choice(100_000, n, replace=False)).astype(float)
+            te = float(rng.integers(0, 100_100))
+            assert np.array_equal(lagrange_weights(t, te), _array_form(t, te))
+            assert np.array_equal(lagrange_weights(list(t), te), _array_form(t, te))
+
+
+@pytest.mark.parametrize("prediction,anchor", [("foh", "reference"), ("toh", "reference"), ("interp2", "reference"),
+                                               ("interp2", "tracking-error"), ("interp3", "tracking-error")])
+def test_kept_nodes_give_the_rebuilt_nodes_numbers(prediction, anchor):
+    rng = np.random.default_rng(1)
+    n, delay, interval = 1200, 50, 50
+    reference = np.cumsum(rng.normal(size=(n + 400, 2)) * 1e-6, axis=0)
+    kept, rebuilt = (SmithPredictor(EQ_5_3, prediction, 1.0, reference, delay, interval, interpolation_anchor=anchor)
+                     for _ in range(2))
+    for sp in (kept, rebuilt):
+        sp.reset(np.zeros(2))
+    rebuilt.sample_streams                   # handed out: rebuilt every cycle from now on
+    assert rebuilt._live and not kept._live
+    for k in range(n):
+        released = ([Measurement(k - delay, k, reference[k - delay] + rng.normal(size=2) * 1e-6)]
+                    if k >= delay and k % interval == 0 else [])
+        ya, yb = kept.estimate(k, released), rebuilt.estimate(k, released)
+        assert np.array_equal(ya, yb), k
+        u = rng.normal(size=2)
+        kept.after_control(k, u)
+        rebuilt.after_control(k, u)
+
+
+@pytest.mark.parametrize("make", [EQ_5_1.copy, lambda: CoulombTF(EQ_5_1.num, np.convolve([1, -1], [1, -0.8896]),
+                                                                   coulomb_v=0.3)])
+def test_a_copied_or_pickled_transfer_function_steps_on_as_the_original(make):
+    tf = make()
+    tf.reset(0.0)
+    for _ in range(30):
+        tf.step(2.0)
+    twins = [pickle.loads(pickle.dumps(tf)), copy.deepcopy(tf), tf]
+    runs = [[x.step(1.0 + 0.1 * i) for i in range(60)] for x in twins]
+    assert runs[0] == runs[2] and runs[1] == runs[2]
+
+
+def test_compare_in_parallel_gives_the_serial_table():
+    s = load_scenario("default", ['sensor.kind="emulated"', "sensor.delay_ms=100", "sensor.interval_cycles=50",
+                                  "run.duration_s=1.0", "run.warmup_s=0.2"])
+    setups = ["encoder-pi", "smith", "modified-smith/interp2+corrector"]
+    serial = compare(s, setups)
+    done = []
+    parallel = compare(s, setups, workers=2, done=done.append)
+    assert [n for n, _, _ in parallel] == setups and sorted(done) == sorted(setups)
+    for (_, a, ma), (_, b, mb) in zip(serial, parallel):
+        assert np.array_equal(a.true_m, b.true_m) and np.array_equal(a.measurements, b.measurements)
+        assert ma["rms_planar_error_um"] == mb["rms_planar_error_um"]
