@@ -48,6 +48,7 @@ import numpy as np
 __all__ = [
     "EXTRAPOLATION_ORDER",
     "INTERPOLATION_ORDER",
+    "LagrangeBasis",
     "lagrange_weights",
     "extrapolate",
     "interpolate",
@@ -74,6 +75,58 @@ def samples_needed(kind: str) -> int:
                      f"{', '.join([*EXTRAPOLATION_ORDER, *INTERPOLATION_ORDER])}")
 
 
+class LagrangeBasis:
+    """The Lagrange basis of fixed nodes: :meth:`weights` at any time, the node-only
+    products (denominators) made once.
+
+    The Smith predictor asks every control cycle, for 2-5 nodes that change only when a
+    sample arrives, so it keeps one basis per set of samples.  Plain Python floats: on
+    arrays this small numpy's per-call overhead was most of the cost.  The operations and
+    their order are those of the array form (products left to right), so the weights are
+    the same numbers.
+    """
+
+    __slots__ = ("x", "origin", "scale", "den")
+
+    def __init__(self, t_nodes):
+        t = (np.asarray(t_nodes, dtype=float).ravel().tolist() if isinstance(t_nodes, np.ndarray)
+             else [float(v) for v in t_nodes])
+        n = len(t)
+        if n == 0:
+            raise ValueError("no nodes")
+        # normalise: latest node at 0, unit = mean spacing
+        self.origin = max(t)
+        self.scale = (self.origin - min(t)) / (n - 1) if n > 1 else 1.0
+        if n > 1 and self.scale <= 0:
+            raise ValueError("nodes must be distinct")
+        self.x = [(v - self.origin) / self.scale for v in t]
+        self.den = []
+        for i, xi in enumerate(self.x):
+            den = None
+            for j, xj in enumerate(self.x):
+                if j != i:
+                    d = xi - xj
+                    if d == 0.0:
+                        raise ValueError("nodes must be distinct")
+                    den = d if den is None else den * d
+            self.den.append(den)
+
+    def weights(self, t_eval: float) -> np.ndarray:
+        """w with p(t_eval) = sum_i w_i y_i for the polynomial through the nodes."""
+        x = self.x
+        if len(x) == 1:
+            return np.ones(1)
+        xe = (float(t_eval) - self.origin) / self.scale
+        w = []
+        for i, den in enumerate(self.den):
+            num = None
+            for j, xj in enumerate(x):
+                if j != i:
+                    num = xe - xj if num is None else num * (xe - xj)
+            w.append(num / den)
+        return np.array(w)
+
+
 def lagrange_weights(t_nodes, t_eval: float) -> np.ndarray:
     """Weights w with p(t_eval) = sum_i w_i y_i for the polynomial through (t_i, y_i).
 
@@ -84,36 +137,7 @@ def lagrange_weights(t_nodes, t_eval: float) -> np.ndarray:
     >>> round(float(lagrange_weights([0, 50, 100, 150], 200).sum()), 12)
     1.0
     """
-    # plain Python floats: the Smith predictor asks every control cycle, for 2-5 nodes,
-    # where numpy's per-call overhead was most of the cost; the operations and their order
-    # are those of the array form (products left to right), so the weights are the same
-    t = np.asarray(t_nodes, dtype=float).ravel().tolist() if isinstance(t_nodes, np.ndarray) else [
-        float(v) for v in t_nodes]
-    n = len(t)
-    if n == 0:
-        raise ValueError("no nodes")
-    if n == 1:
-        return np.ones(1)
-    # normalise: latest node at 0, unit = mean spacing
-    origin = max(t)
-    scale = (origin - min(t)) / (n - 1)
-    if scale <= 0:
-        raise ValueError("nodes must be distinct")
-    x = [(v - origin) / scale for v in t]
-    xe = (float(t_eval) - origin) / scale
-    w = []
-    for i, xi in enumerate(x):
-        num = den = None
-        for j, xj in enumerate(x):
-            if j == i:
-                continue
-            d = xi - xj
-            if d == 0.0:
-                raise ValueError("nodes must be distinct")
-            num = xe - xj if num is None else num * (xe - xj)
-            den = d if den is None else den * d
-        w.append(num / den)
-    return np.array(w)
+    return LagrangeBasis(t_nodes).weights(t_eval)
 
 
 def extrapolate(t_nodes, y_nodes, t_eval: float) -> np.ndarray:

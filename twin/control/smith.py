@@ -96,8 +96,7 @@ import numpy as np
 
 from ..lti import DiscreteTF
 from .feedback import FeedbackEstimator
-from .path_prediction import (INTERPOLATION_ORDER, lagrange_weights,
-                              samples_needed)
+from .path_prediction import INTERPOLATION_ORDER, LagrangeBasis, samples_needed
 
 __all__ = ["SmithPredictor"]
 
@@ -276,7 +275,7 @@ class SmithPredictor(FeedbackEstimator):
             return self._plant[-1] - self._model[-1]
         if self._nodes is None or self._live:
             self._nodes = self._build_nodes()
-        nodes, plant, model, t_f, r_f = self._nodes
+        basis, last_node, plant, model, t_f, r_f = self._nodes
         if self.interpolating:
             if self.anchor == "reference":
                 # PA: the plant is on the reference at t+P.  PM: the model moves as the
@@ -287,21 +286,22 @@ class SmithPredictor(FeedbackEstimator):
             t_eval = min(float(k), float(t_f))
         else:
             # never run a prediction more than one interval past its data (lost frames)
-            t_eval = min(float(k), nodes[-1] + self.interval)
-        w = lagrange_weights(nodes, t_eval)
-        self.predicted_plant_mm = w @ plant       # PA(z)
-        self.predicted_model_mm = w @ model       # PM(z)
+            t_eval = min(float(k), last_node + self.interval)
+        w = basis.weights(t_eval)
+        # ndarray.dot: the BLAS product ``@`` makes, at half its call cost
+        self.predicted_plant_mm = w.dot(plant)    # PA(z)
+        self.predicted_model_mm = w.dot(model)    # PM(z)
         return self.predicted_plant_mm - self.predicted_model_mm
 
     def _build_nodes(self):
-        """(node times, PA's values, PM's values, t+P, r(t+P)) of the current samples: they
-        change only when a sample arrives (PM's future point on the reference anchor
-        excepted, which :meth:`_predict_residual` writes every cycle)."""
+        """(Lagrange basis, latest sample's node, PA's values, PM's values, t+P, r(t+P)) of
+        the current samples: they change only when a sample arrives (PM's future point on
+        the reference anchor excepted, which :meth:`_predict_residual` writes every cycle)."""
         t = [float(c) for c in self._t]
         plant = np.array(self._plant)
         model = np.array(self._model)
         if not self.interpolating:
-            return t, plant, model, None, None
+            return LagrangeBasis(t), t[-1], plant, model, None, None
         t_f = self._latest_release + self.horizon
         last = len(self.reference_mm) - 1
         r_f = self.reference_mm[min(t_f, last), : self.n_axes]
@@ -312,7 +312,7 @@ class SmithPredictor(FeedbackEstimator):
             r_c = self.reference_mm[min(int(t[-1]), last), : self.n_axes]
             p_f = r_f - (r_c - plant[-1])
             m_f = r_f - (r_c - model[-1])
-        return t + [float(t_f)], np.vstack([plant, p_f]), np.vstack([model, m_f]), t_f, r_f
+        return LagrangeBasis(t + [float(t_f)]), t[-1], np.vstack([plant, p_f]), np.vstack([model, m_f]), t_f, r_f
 
     @property
     def label(self) -> str:
