@@ -168,3 +168,30 @@ def test_a_closed_sensor_hands_its_worker_to_the_next():
         assert simulate(s, parts=b).sensor_stats["frames"] == 3
     finally:
         b.sensor.close()
+
+
+@pytest.mark.rendering
+def test_a_frame_error_comes_back_to_the_loop_and_a_failed_set_up_ends_the_worker():
+    from twin.sensing.camera_sensor import worker_sensor
+    from twin.sensing.frame_worker import FrameWorker
+
+    table = XYTable()
+    cfg = SensorConfig(kind="camera")
+    parts = build_camera_parts(table.model, cfg, np.random.default_rng(0))
+    setup = {"build": worker_sensor, "model": table.model, "sensor_cfg": cfg, "rng": np.random.default_rng(0),
+             "method": "moments", "calibration": parts[3], "control_period_s": 0.002, "record_scale": 4}
+    worker = FrameWorker.acquire(setup)
+    try:
+        qpos = table.data.qpos.copy()
+        worker.submit((0, np.array([0.09, 0.0]), qpos, None, None))       # off the 135 mm panel
+        with pytest.raises(ValueError, match="off the LCD"):
+            worker.result()
+        worker.submit((1, np.zeros(2), qpos, None, None))                   # and it measures on
+        assert worker.result()[2]
+    finally:
+        worker.release()
+    bad = FrameWorker.acquire(dict(setup, sensor_cfg=SensorConfig(kind="camera", roi_px=100)))
+    with pytest.raises(UsageError, match="roi_px"):
+        bad.wait_ready()
+    assert not bad.alive
+    parts[1].close()

@@ -68,6 +68,7 @@ class FrameWorker:
             pass_fds=(theirs.fileno(),), env=env, stdin=subprocess.DEVNULL)
         theirs.close()
         self._conn = Connection(ours.detach())
+        self._owner = os.getpid()          # a forked child inherits the list, not the worker
         self._ready = False
         self.in_flight = 0
         self.wait_s = 0.0
@@ -77,7 +78,10 @@ class FrameWorker:
     def acquire(cls, setup: dict) -> "FrameWorker":
         """An idle worker (or a new one) given a new sensor to run: ``setup["build"](setup)``
         makes it in the worker (see :func:`_serve`)."""
-        worker = _IDLE.pop() if _IDLE else cls()
+        mine = [w for w in _IDLE if w._owner == os.getpid()]
+        worker = mine[-1] if mine else cls()
+        if mine:
+            _IDLE.remove(worker)
         worker._ready = False
         worker.wait_s = 0.0
         worker._conn.send(("setup", setup))
@@ -107,9 +111,16 @@ class FrameWorker:
         return msg
 
     def wait_ready(self) -> None:
-        """Block until the worker has built its sensor (a fresh process: ~1 s)."""
+        """Block until the worker has built its sensor (a fresh process: ~1 s).
+
+        A set-up that failed raises its error here and ends the worker (it has no sensor).
+        """
         while not self._ready:
-            self._ready = self._take()[0] == "ready"
+            try:
+                self._ready = self._take()[0] == "ready"
+            except Exception:
+                self.close()
+                raise
 
     def send(self, *msg) -> None:
         self._conn.send(msg)
@@ -122,9 +133,8 @@ class FrameWorker:
     def result(self):
         """The next frame's result, in submission order (blocks until it is there)."""
         self.wait_ready()
-        msg = self._take()
-        self.in_flight -= 1
-        return msg[1]
+        self.in_flight -= 1                # this frame's answer is taken, a result or an error
+        return self._take()[1]
 
     def has_result(self) -> bool:
         """True when :meth:`result` would not block."""
@@ -136,8 +146,10 @@ class FrameWorker:
         while self.in_flight:
             try:
                 self.result()
-            except (ValueError, ArithmeticError):
-                pass                  # the frame's own error: the run that wanted it is gone
+            except RuntimeError:
+                raise                 # the process is gone
+            except Exception:  # noqa: BLE001 - the frame's own error: the run that wanted it is gone
+                pass
 
     def close(self) -> None:
         """End the process."""
@@ -145,6 +157,8 @@ class FrameWorker:
             _IDLE.remove(self)
         if self in _ALL:
             _ALL.remove(self)
+        if self._conn.closed:
+            return
         try:
             self._conn.send(("close",))
             self._proc.wait(timeout=5)
@@ -163,7 +177,8 @@ class FrameWorker:
 @atexit.register
 def _close_all() -> None:
     for w in list(_ALL):
-        w.close()
+        if w._owner == os.getpid():
+            w.close()
 
 
 def main(fd: int) -> None:  # pragma: no cover - runs in the worker process
