@@ -45,7 +45,7 @@ def test_lagrange_weights_are_the_array_forms():
             assert np.array_equal(lagrange_weights(list(t), te), _array_form(t, te))
 
 
-@pytest.mark.parametrize("prediction,anchor", [("foh", "reference"), ("toh", "reference"), ("interp2", "reference"),
+@pytest.mark.parametrize("prediction,anchor", [("zoh", "reference"), ("foh", "reference"), ("toh", "reference"), ("interp2", "reference"),
                                                ("interp2", "tracking-error"), ("interp3", "tracking-error")])
 def test_kept_nodes_give_the_rebuilt_nodes_numbers(prediction, anchor):
     rng = np.random.default_rng(1)

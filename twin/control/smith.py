@@ -179,7 +179,8 @@ class SmithPredictor(FeedbackEstimator):
         self._plant = deque(maxlen=keep)      # PA's stream: measured positions, mm
         self._model = deque(maxlen=keep)      # PM's stream: model outputs at capture, mm
         self._latest_release = None
-        self._nodes = None                    # the polynomial's nodes and values, kept between samples
+        self._nodes = None                    # the polynomial's nodes and values (ZOH: the residual), kept
+                                              # between samples
         self.residual_mm = np.zeros(self.n_axes)          # em^(k)
         self.predicted_plant_mm = np.full(self.n_axes, np.nan)   # PA(k)
         self.predicted_model_mm = np.full(self.n_axes, np.nan)   # PM(k)
@@ -272,7 +273,9 @@ class SmithPredictor(FeedbackEstimator):
         if self.n_samples == 1 and not self.interpolating:     # ZOH: the held residual
             self.predicted_plant_mm = self._plant[-1]
             self.predicted_model_mm = self._model[-1]
-            return self._plant[-1] - self._model[-1]
+            if self._nodes is None or self._live:
+                self._nodes = self._plant[-1] - self._model[-1]
+            return self._nodes
         if self._nodes is None or self._live:
             self._nodes = self._build_nodes()
         basis, last_node, plant, model, t_f, r_f = self._nodes
