@@ -33,7 +33,6 @@ from dataclasses import asdict, dataclass, field
 
 import mujoco
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from ..paths import atomic_write_text, cache_dir
 from .camera import TableCamera, gl_backend
@@ -111,6 +110,9 @@ class Calibration:
 
 
 def _fit(points_m: np.ndarray, uv: np.ndarray, principal, focal_px):
+    # only a new calibration fits: a cached one (and a render worker) never pays scipy.optimize
+    from scipy.optimize import minimize_scalar  # noqa: PLC0415
+
     d = uv - np.asarray(principal)
     r2 = (d ** 2).sum(axis=1) / focal_px ** 2
 
