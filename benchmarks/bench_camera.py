@@ -6,38 +6,36 @@ Everything is measured in this run on this machine:
   texture rectangle + render + image formation (noise, quantisation) + detect, against a
   bare ``Renderer.render()`` of the full frame (``update_scene`` + ``render``, nothing
   else), the two interleaved; at the full frame and with a region of interest;
-- thread or process (:func:`measure_beside`): how much a render running beside it slows
-  the physics, as a thread and as a :class:`~twin.sensing.frame_worker.FrameWorker`;
 - the real-time factor of a 10 s run of the default sine on the rendered camera, 100 ms
   delay, Smith predictor, at 10 Hz (``interval_cycles = 50``) and 30 Hz (17), each with
-  frames measured in the loop or beside it, full frame or region of interest
-  (:func:`measure_loop`), with the time the loop waited for the worker; the metrics of
-  the loop and the worker runs must be the same to the bit.
+  frames measured in the loop or beside it (a :class:`~twin.sensing.frame_worker.FrameWorker`
+  process, or a thread: the question "thread or process" answered in the loop itself),
+  full frame or region of interest (:func:`measure_loop`), with the time the loop waited
+  for the worker; the metrics of the loop and the worker runs must be the same to the bit.
 
 Run ``python -m benchmarks.bench_camera`` (or ``make bench``).
 """
 
 from __future__ import annotations
 
-import threading
 import time
 
 import mujoco
 import numpy as np
 
 from twin.scenario import load_scenario
-from twin.sensing.camera import TableCamera
-from twin.sensing.camera_sensor import worker_sensor
-from twin.sensing.frame_worker import FrameWorker
 from twin.sim.assembly import assemble
 from twin.sim.loop import simulate
 from twin.sim.metrics import compute_metrics
 
-__all__ = ["ROI_PX", "measure_frame", "measure_beside", "measure_loop", "main"]
+__all__ = ["ROI_PX", "WORKERS", "measure_frame", "measure_loop", "main"]
 
 #: the region of interest the benchmark reads out (the target needs 184 px at 640 x 480)
 ROI_PX = 192
 CAMERA = ['sensor.kind="camera"', "sensor.delay_ms=100", 'controller.kind="smith"']
+#: where the frames are measured, as sensor.render_worker says; the figures use auto's kind
+WORKERS = ("off", "process", "thread")
+BESIDE = "process"
 
 
 def _camera_parts(width=640, height=480, roi_px=0):
@@ -97,65 +95,6 @@ def measure_frame(width: int = 640, height: int = 480, n: int = 40, roi_px: int 
     return out
 
 
-def _physics(plant, cycles: int, between=None) -> float:
-    t0 = time.perf_counter()
-    for k in range(cycles):
-        plant.step([2.0 * np.sin(2e-3 * k), 0.0])
-        if between is not None:
-            between()
-    return time.perf_counter() - t0
-
-
-def measure_beside(cycles: int = 2500) -> dict:
-    """Physics time alone, with a render thread beside it, with a render process beside it."""
-    s, parts = _camera_parts()
-    plant = parts.plant
-    plant.reset([0.0, 0.0])
-    alone = _physics(plant, cycles)
-    stop, frames = threading.Event(), [0]
-
-    def render():
-        cam = TableCamera(plant.model)
-        render_data = mujoco.MjData(plant.model)
-        mujoco.mj_forward(plant.model, render_data)
-        while not stop.is_set():
-            cam.capture(render_data)
-            frames[0] += 1
-        cam.close()
-
-    th = threading.Thread(target=render)
-    th.start()
-    time.sleep(0.3)                      # its GL context made
-    plant.reset([0.0, 0.0])
-    with_thread = _physics(plant, cycles)
-    stop.set()
-    th.join()
-    thread_fps = frames[0]
-    # the worker, kept busy: a new frame whenever it has answered the last one
-    sensor = parts.sensor
-    worker = FrameWorker.acquire({"build": worker_sensor, "model": plant.model, "sensor_cfg": s.sensor, "rng": np.random.default_rng(0),
-                                  "method": "moments", "calibration": sensor.calibration,
-                                  "control_period_s": s.control_period_s, "record_scale": 4})
-    worker.wait_ready()
-    job = (0, np.zeros(2), plant.data.qpos.copy(), None, None)
-    done = [0]
-
-    def feed():
-        if worker.has_result():
-            worker.result()
-            done[0] += 1
-        if worker.in_flight < 2:
-            worker.submit(job)
-
-    plant.reset([0.0, 0.0])
-    with_process = _physics(plant, cycles, feed)
-    worker.release()
-    sensor.close()
-    return {"physics_alone_s": alone, "with_render_thread_s": with_thread, "with_render_process_s": with_process,
-            "thread_slowdown": with_thread / alone, "process_slowdown": with_process / alone,
-            "frames_thread": thread_fps, "frames_process": done[0]}
-
-
 def _loop_case(interval: int, roi_px: int, worker: str, duration_s: float) -> tuple[dict, np.ndarray, dict]:
     s = load_scenario("default", CAMERA + [f"sensor.interval_cycles={interval}", f"sensor.roi_px={roi_px}",
                                            f'sensor.render_worker="{worker}"', f"run.duration_s={duration_s}"])
@@ -166,7 +105,7 @@ def _loop_case(interval: int, roi_px: int, worker: str, duration_s: float) -> tu
     r = simulate(s, parts=parts)         # timed from outside: the frames still in flight at the end count
     t2 = time.perf_counter()
     m = compute_metrics(r)
-    row = {"interval_cycles": interval, "roi_px": roi_px, "worker": parts.sensor.worker is not None,
+    row = {"interval_cycles": interval, "roi_px": roi_px, "worker": worker,
            "wall_s": t2 - t1, "setup_s": t1 - t0, "real_time_factor": duration_s / (t2 - t1),
            "waited_s": parts.sensor.wait_s, "frames": r.sensor_stats["frames"],
            "lost_frames": r.sensor_stats["lost_frames"], "rms_um": m["rms_planar_error_um"],
@@ -178,7 +117,7 @@ def _loop_case(interval: int, roi_px: int, worker: str, duration_s: float) -> tu
 
 def measure_loop(duration_s: float = 10.0, repeats: int = 2) -> dict:
     """Real-time factors of the camera-in-the-loop runs, best of ``repeats`` (interleaved)."""
-    cases = [(iv, roi, w) for iv in (50, 17) for roi in (0, ROI_PX) for w in ("off", "process")]
+    cases = [(iv, roi, w) for iv in (50, 17) for roi in (0, ROI_PX) for w in WORKERS]
     best: dict = {}
     identical = {}
     for _ in range(repeats):
@@ -187,10 +126,10 @@ def measure_loop(duration_s: float = 10.0, repeats: int = 2) -> dict:
             key = (iv, roi, w)
             if key not in best or row["wall_s"] < best[key][0]["wall_s"]:
                 best[key] = (row, meas, metrics)
-    for iv in (50, 17):
-        for roi in (0, ROI_PX):
-            a, b = best[(iv, roi, "off")], best[(iv, roi, "process")]
-            identical[f"{iv}/{roi}"] = bool(np.array_equal(a[1], b[1], equal_nan=True) and a[2] == b[2])
+    for iv, roi, w in cases:
+        if w != "off":
+            a, b = best[(iv, roi, "off")], best[(iv, roi, w)]
+            identical[f"{500 // iv}Hz/roi{roi}/{w}"] = bool(np.array_equal(a[1], b[1], equal_nan=True) and a[2] == b[2])
     return {"rows": [best[k][0] for k in cases], "serial_parallel_identical": identical}
 
 
@@ -204,9 +143,6 @@ def main() -> dict:
     print("  ".join(f"{k:>13}" for k in keys))
     for r in rows:
         print("  ".join(f"{r[k]:>13}" if isinstance(r[k], str) else f"{r[k]:>13.2f}" for k in keys))
-    bs = measure_beside()
-    print(f"\nrendering beside 2500 cycles of physics: a thread slows the physics {bs['thread_slowdown']:.2f}x "
-          f"(MuJoCo's rendering keeps the GIL), a process {bs['process_slowdown']:.2f}x")
     lp = measure_loop()
     print("\n10 s default sine on the camera, 100 ms delay, Smith predictor (wall from outside simulate(), "
           "best of 2):")
@@ -214,7 +150,8 @@ def main() -> dict:
           f"{'frames':>8s}{'lost':>6s}{'RMS um':>8s}")
     for r in lp["rows"]:
         print(f"  {500 / r['interval_cycles']:5.0f}Hz{('roi ' + str(r['roi_px'])) if r['roi_px'] else 'full':>10s}"
-              f"{'beside (worker)' if r['worker'] else 'in the loop':>17s}{r['wall_s']:8.2f}{r['real_time_factor']:7.2f}"
+              f"{'in the loop' if r['worker'] == 'off' else 'beside, ' + r['worker']:>17s}{r['wall_s']:8.2f}"
+              f"{r['real_time_factor']:7.2f}"
               f"{r['waited_s']:10.2f}{r['frames']:8d}{r['lost_frames']:6d}{r['rms_um']:8.2f}")
     same = lp["serial_parallel_identical"]
     print(f"  loop and worker runs give the same metrics and measurements to the bit: "
@@ -224,13 +161,13 @@ def main() -> dict:
         "measurement": {r["size"]: r for r in rows},
         "measurement_over_bare_render": rows[1]["ratio_to_bare_render"],
         "roi_measurement_over_bare_full_render": rows[2]["ratio_to_bare_render"],
-        "beside": bs,
         "camera_loop": lp["rows"],
-        "camera_loop_rtf_10hz": by[(50, ROI_PX, True)]["real_time_factor"],
-        "camera_loop_rtf_30hz": by[(17, ROI_PX, True)]["real_time_factor"],
-        "camera_loop_rtf_10hz_full_frame": by[(50, 0, True)]["real_time_factor"],
-        "camera_loop_rtf_30hz_full_frame": by[(17, 0, True)]["real_time_factor"],
-        "camera_loop_rtf_config": f"default sine 10 s, camera 640x480 100 ms, Smith, roi_px={ROI_PX}, render worker",
+        "camera_loop_rtf_10hz": by[(50, ROI_PX, BESIDE)]["real_time_factor"],
+        "camera_loop_rtf_30hz": by[(17, ROI_PX, BESIDE)]["real_time_factor"],
+        "camera_loop_rtf_10hz_full_frame": by[(50, 0, BESIDE)]["real_time_factor"],
+        "camera_loop_rtf_30hz_full_frame": by[(17, 0, BESIDE)]["real_time_factor"],
+        "camera_loop_rtf_config": (f"default sine 10 s, camera 640x480, 100 ms delay, Smith predictor, "
+                                   f"roi_px={ROI_PX}, render_worker={BESIDE}"),
         "serial_parallel_identical": same,
     }
 

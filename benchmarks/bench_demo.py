@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -29,28 +30,36 @@ AIM = 0.6
 DEMO = ["compare", "as-built"]
 
 
-def _twin(args: list[str], out: Path) -> tuple[float, dict]:
+def _twin(args: list[str], out: Path) -> tuple[float, float, dict]:
+    """(wall s, CPU s of the command and every process it started, its table)."""
     cmd = [sys.executable, "-m", "twin.cli", *DEMO, "--out", str(out), "--rerun", str(out / "as-built.rrd"), *args]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=dict(os.environ))
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     table = json.loads((out / "compare.json").read_text())
-    return wall, {n: (m["rms_planar_error_um"], m["max_planar_error_um"]) for n, m in table.items()}
+    return wall, cpu, {n: (m["rms_planar_error_um"], m["max_planar_error_um"]) for n, m in table.items()}
 
 
 def measure() -> dict:
     with tempfile.TemporaryDirectory(prefix="twin-bench-demo-") as tmp:
-        serial_s, serial = _twin(["--workers", "1", "--set", 'sensor.render_worker="off"'], Path(tmp) / "serial")
-        parallel_s, parallel = _twin([], Path(tmp) / "parallel")
+        serial_s, serial_cpu, serial = _twin(["--workers", "1", "--set", 'sensor.render_worker="off"'],
+                                             Path(tmp) / "serial")
+        parallel_s, parallel_cpu, parallel = _twin([], Path(tmp) / "parallel")
     return {"serial_s": serial_s, "parallel_s": parallel_s, "demo_parallel_over_serial": parallel_s / serial_s,
+            "serial_cpu_s": serial_cpu, "parallel_cpu_s": parallel_cpu,
             "same_table": serial == parallel, "table_um": parallel}
 
 
 def main() -> dict:
     r = measure()
     print("make demo (twin compare as-built, 6 set-ups, plot and recording), wall time from outside:")
-    print(f"  serial (one set-up after another, frames in the loop)  {r['serial_s']:7.1f} s")
-    print(f"  parallel (set-ups over the cores, frames beside)        {r['parallel_s']:7.1f} s")
+    print(f"  serial (one set-up after another, frames in the loop)  {r['serial_s']:7.1f} s   "
+          f"(CPU of all its processes {r['serial_cpu_s']:.1f} s)")
+    print(f"  parallel (set-ups over the cores, frames beside)        {r['parallel_s']:7.1f} s   "
+          f"(CPU {r['parallel_cpu_s']:.1f} s)")
     ok = "ok" if r["demo_parallel_over_serial"] <= AIM else "MISSED"
     print(f"  parallel / serial {r['demo_parallel_over_serial']:.2f}x  (aim <= {AIM}x: {ok}); "
           f"same table: {'yes' if r['same_table'] else 'NO'}")

@@ -1,7 +1,8 @@
 """Frames beside the loop and cheaper frames: the same numbers as the loop's own rendering.
 
-- a run whose frames a worker process measures gives the loop's measurements, metrics and
-  tool path to the bit, also when the delay is shorter than a render (the loop waits);
+- a run whose frames a worker process (or thread) measures gives the loop's measurements,
+  metrics and tool path to the bit, also when the delay is shorter than a render (the loop
+  waits);
 - the changed-rectangle texture upload renders the same frames as a whole upload;
 - a region of interest renders the full frame's pixels in its window and measures as well;
 - a region of interest too small for the target is refused before anything is rendered.
@@ -30,7 +31,7 @@ def _run(worker: str, *extra):
     parts = assemble(s)
     try:
         runs = [simulate(s, parts=parts) for _ in range(2)]      # the second after a reset
-        assert (parts.sensor.worker is not None) == (worker == "process")
+        assert (parts.sensor.worker.kind if parts.sensor.worker else "off") == worker
         return runs, parts.sensor.wait_s
     finally:
         parts.sensor.close()
@@ -47,10 +48,11 @@ def _same(a, b):
 
 
 @pytest.mark.rendering
-@pytest.mark.parametrize("extra", [(), ("sensor.averaging=2", "sensor.blur_subframes=2", "sensor.roi_px=224")])
-def test_worker_measures_what_the_loop_measures(extra):
+@pytest.mark.parametrize("kind,extra", [("process", ()), ("thread", ()),
+                                        ("process", ("sensor.averaging=2", "sensor.blur_subframes=2", "sensor.roi_px=224"))])
+def test_worker_measures_what_the_loop_measures(kind, extra):
     serial, _ = _run("off", *extra)
-    beside, _ = _run("process", *extra)
+    beside, _ = _run(kind, *extra)
     for a, b in zip(serial, beside):
         _same(a, b)
         assert a.sensor_stats == b.sensor_stats and a.sensor_stats["frames"] > 0

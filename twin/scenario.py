@@ -122,9 +122,10 @@ class SensorConfig:
     target_radius_px: float = _f(6.0, 1.0, 60.0, "target radius in LCD pixels")
     roi_px: int = _f(0, 0, 1280, "region of interest: side of the window read out around the expected target, "
                      "camera pixels (0: the full frame)")
-    render_worker: str = _c("auto", ("auto", "process", "off"),
-                            "where camera frames are rendered and measured: a process beside the loop (auto: "
-                            "with 2+ cores and a delay), or in the loop (off); the same numbers either way")
+    render_worker: str = _c("auto", ("auto", "process", "thread", "off"),
+                            "where camera frames are rendered and measured: beside the loop in a process or a "
+                            "thread (auto: a process, with 2+ cores and a delay), or in the loop (off); the same "
+                            "numbers every way")
 
 
 @dataclass

@@ -53,8 +53,9 @@ from .vision import COARSE_SCALE, TargetDetector
 
 __all__ = ["CameraSensor", "build_camera_parts", "RENDER_WORKERS"]
 
-#: where frames are measured: ``auto`` = beside the loop when it can help (2+ cores, a delay)
-RENDER_WORKERS = ("auto", "process", "off")
+#: where frames are measured: beside the loop in a process or a thread, or in the loop;
+#: ``auto`` = in a process when it can help (2+ cores, a delay)
+RENDER_WORKERS = ("auto", "process", "thread", "off")
 
 
 def build_camera_parts(model: mujoco.MjModel, sensor_cfg, rng: np.random.Generator | None = None,
@@ -137,10 +138,10 @@ class CameraSensor(Sensor):
         At most this many kept frames (the oldest are dropped).
     record_scale : int
         Downsampling of the kept frames.
-    render_worker : {"auto", "process", "off"}
-        Measure the frames beside the loop in a :class:`FrameWorker` (``auto``: when the
-        machine has two cores and the measurements a delay), or in the loop.  A worker
-        needs ``sensor_cfg``.
+    render_worker : {"auto", "process", "thread", "off"}
+        Measure the frames beside the loop in a :class:`FrameWorker` process or thread
+        (``auto``: a process, when the machine has two cores and the measurements a
+        delay), or in the loop.  A worker needs ``sensor_cfg``.
     sensor_cfg : twin.scenario.SensorConfig, optional
         The configuration the parts were built from (what a worker rebuilds them with).
 
@@ -181,8 +182,9 @@ class CameraSensor(Sensor):
         self._job_data = None                 # a worker's own MjData for the poses it is sent
         self.wait_s = 0.0
         self.worker = None
-        if render_worker == "process" or (render_worker == "auto" and usable_cores() >= 2
-                                           and schedule.delay_cycles > 0):
+        if render_worker == "auto":
+            render_worker = "process" if usable_cores() >= 2 and schedule.delay_cycles > 0 else "off"
+        if render_worker != "off":
             if sensor_cfg is None:
                 raise ValueError("a render worker rebuilds the camera from sensor_cfg: pass it")
             # the worker gets the model as it is now (the machine's geometry applied) and
@@ -190,7 +192,7 @@ class CameraSensor(Sensor):
             self.worker = FrameWorker.acquire({
                 "build": worker_sensor, "model": camera.model, "sensor_cfg": sensor_cfg, "rng": camera.rng,
                 "method": method, "calibration": calibration, "control_period_s": self.dt,
-                "record_scale": self.record_scale})
+                "record_scale": self.record_scale}, render_worker)
             self._finalizer = weakref.finalize(self, self.worker.release)
 
     @classmethod

@@ -1,21 +1,28 @@
-"""Rendering beside the physics: the camera's frames measured in a process of their own.
+"""Rendering beside the physics: the camera's frames measured on another core.
 
 A frame captured at control cycle c is not needed before its release, c + delay (50 cycles
 at 100 ms), so it can be rendered and measured on another core while the loop runs on.
-:class:`FrameWorker` is that other core: a process of its own holding its own copy of the
-model, the LCD, the camera (with its own GL context and a copy of the camera's noise
-stream), the detector and the calibration.  The loop sends it the pose of each capture
-cycle (``qpos``, the tool velocity for motion blur, what the panel shows, the encoders'
-estimate for a region of interest) and takes the results back in capture order, each at
-the latest at its release cycle (waiting there if the worker is behind).  The worker runs
-the same :class:`~twin.sensing.camera_sensor.CameraSensor` code on the same inputs, so
-every measurement is the same to the bit as in the loop (a test compares whole runs).
+:class:`FrameWorker` is that other core, holding its own copy of the model, the LCD, the
+camera (with its own GL context and a copy of the camera's noise stream), the detector
+and the calibration.  The loop sends it the pose of each capture cycle (``qpos``, the tool
+velocity for motion blur, what the panel shows, the encoders' estimate for a region of
+interest) and takes the results back in capture order, each at the latest at its release
+cycle (waiting there if the worker is behind).  The worker runs the same
+:class:`~twin.sensing.camera_sensor.CameraSensor` code on the same inputs, so every
+measurement is the same to the bit as in the loop (a test compares whole runs).
 
-Why a process and not a thread: MuJoCo's rendering calls keep the GIL, so a render thread
-slows the physics thread by as much as it renders (``benchmarks/bench_camera.py`` measures
-both).  The process is a fresh interpreter started on this module (not a
-``multiprocessing`` child, which would re-import the caller's ``__main__``: a script
-without a ``__name__`` guard would start itself again) and talks over a socket pair.
+Two kinds, one protocol (``benchmarks/bench_camera.py`` measures both in the loop):
+
+``"process"``
+    a fresh interpreter started on this module (not a ``multiprocessing`` child, which
+    would re-import the caller's ``__main__``: a script without a ``__name__`` guard would
+    start itself again), over a socket pair.  Nothing is shared: no lock between the
+    physics and the render.
+``"thread"``
+    a thread of this process, given a pickled copy of its set-up (the same copies the
+    process gets).  MuJoCo lets go of the GIL in its rendering and OpenCV in its image
+    work, so the render runs beside the loop, but every line of Python on either side
+    takes the GIL from the other.
 
 Workers are kept between runs (``twin compare`` builds six sensors one after another):
 a sensor that is closed or collected hands its worker back, the next one sends it a new
@@ -27,15 +34,21 @@ from __future__ import annotations
 
 import atexit
 import os
+import pickle
+import queue
 import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from multiprocessing.connection import Connection
 from pathlib import Path
 
-__all__ = ["FrameWorker", "usable_cores", "main"]
+__all__ = ["FrameWorker", "WORKER_KINDS", "usable_cores", "main"]
+
+#: what a worker runs in
+WORKER_KINDS = ("process", "thread")
 
 _IDLE: list["FrameWorker"] = []
 _ALL: list["FrameWorker"] = []
@@ -49,14 +62,8 @@ def usable_cores() -> int:
         return os.cpu_count() or 1
 
 
-class FrameWorker:
-    """One process measuring camera frames; use :meth:`acquire`, not the constructor.
-
-    Attributes
-    ----------
-    wait_s : float
-        Time the caller spent blocked on results (the loop waiting for the render).
-    """
+class _Process:
+    """A worker interpreter and our end of its socket."""
 
     def __init__(self):
         ours, theirs = socket.socketpair()
@@ -67,7 +74,88 @@ class FrameWorker:
             [sys.executable, "-c", f"from twin.sensing.frame_worker import main; main({theirs.fileno()})"],
             pass_fds=(theirs.fileno(),), env=env, stdin=subprocess.DEVNULL)
         theirs.close()
-        self._conn = Connection(ours.detach())
+        self.conn = Connection(ours.detach())
+
+    def alive(self) -> bool:
+        return self._proc.poll() is None
+
+    def exit_code(self):
+        return self._proc.poll()
+
+    def end(self) -> None:
+        try:
+            self._proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            self._proc.terminate()          # this worker's own process, by handle
+            self._proc.wait(timeout=5)
+
+
+class _QueueEnd:
+    """One end of a pair of queues, used as a Connection is (send, recv, poll, close)."""
+
+    def __init__(self, inbox: queue.SimpleQueue, outbox: queue.SimpleQueue, copy_setups: bool = False):
+        self._in, self._out, self._copy = inbox, outbox, copy_setups
+        self.closed = False
+
+    def send(self, msg) -> None:
+        if self.closed:
+            raise OSError("closed")
+        self._out.put(msg)
+
+    def recv(self):
+        msg = self._in.get()
+        if msg is None:
+            raise EOFError
+        if self._copy and msg[0] == "setup":
+            # the thread gets the copies a process would: its own model, noise stream, ...
+            msg = pickle.loads(pickle.dumps(msg))
+        return msg
+
+    def poll(self) -> bool:
+        return not self._in.empty()
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            self._out.put(None)
+
+
+class _Thread:
+    """A worker thread and our end of its queues."""
+
+    def __init__(self):
+        to_worker, from_worker = queue.SimpleQueue(), queue.SimpleQueue()
+        self.conn = _QueueEnd(from_worker, to_worker)
+        self._thread = threading.Thread(target=_serve, args=(_QueueEnd(to_worker, from_worker, copy_setups=True),),
+                                        name="twin-frame-worker", daemon=True)
+        self._thread.start()
+
+    def alive(self) -> bool:
+        return self._thread.is_alive()
+
+    def exit_code(self):
+        return None
+
+    def end(self) -> None:
+        self._thread.join(timeout=5)
+
+
+class FrameWorker:
+    """One process or thread measuring camera frames; use :meth:`acquire`, not the constructor.
+
+    Attributes
+    ----------
+    kind : {"process", "thread"}
+    wait_s : float
+        Time the caller spent blocked on results (the loop waiting for the render).
+    """
+
+    def __init__(self, kind: str = "process"):
+        if kind not in WORKER_KINDS:
+            raise ValueError(f"frame worker kind {kind!r}: allowed {', '.join(WORKER_KINDS)}")
+        self.kind = kind
+        self._handle = _Process() if kind == "process" else _Thread()
+        self._conn = self._handle.conn
         self._owner = os.getpid()          # a forked child inherits the list, not the worker
         self._ready = False
         self.in_flight = 0
@@ -75,11 +163,11 @@ class FrameWorker:
         _ALL.append(self)
 
     @classmethod
-    def acquire(cls, setup: dict) -> "FrameWorker":
-        """An idle worker (or a new one) given a new sensor to run: ``setup["build"](setup)``
-        makes it in the worker (see :func:`_serve`)."""
-        mine = [w for w in _IDLE if w._owner == os.getpid()]
-        worker = mine[-1] if mine else cls()
+    def acquire(cls, setup: dict, kind: str = "process") -> "FrameWorker":
+        """An idle worker of ``kind`` (or a new one) given a new sensor to run:
+        ``setup["build"](setup)`` makes it in the worker (see :func:`_serve`)."""
+        mine = [w for w in _IDLE if w._owner == os.getpid() and w.kind == kind]
+        worker = mine[-1] if mine else cls(kind)
         if mine:
             _IDLE.remove(worker)
         worker._ready = False
@@ -103,7 +191,7 @@ class FrameWorker:
         try:
             msg = self._conn.recv()
         except (EOFError, OSError):
-            raise RuntimeError(f"the camera's render process ended (exit code {self._proc.poll()})") from None
+            raise RuntimeError(f"the camera's render {self.kind} ended (exit code {self._handle.exit_code()})") from None
         finally:
             self.wait_s += time.perf_counter() - t0
         if msg[0] == "error":
@@ -161,17 +249,14 @@ class FrameWorker:
             return
         try:
             self._conn.send(("close",))
-            self._proc.wait(timeout=5)
-        except (OSError, ValueError, subprocess.TimeoutExpired):
+        except (OSError, ValueError):
             pass
-        if self._proc.poll() is None:       # this worker's own process, by handle
-            self._proc.terminate()
-            self._proc.wait(timeout=5)
+        self._handle.end()
         self._conn.close()
 
     @property
     def alive(self) -> bool:
-        return self._proc.poll() is None
+        return self._handle.alive()
 
 
 @atexit.register
@@ -186,36 +271,39 @@ def main(fd: int) -> None:  # pragma: no cover - runs in the worker process
     _serve(Connection(fd))
 
 
-def _serve(conn) -> None:  # pragma: no cover - runs in the worker process
-    """The worker's loop: set-up, reset, frame, close messages, answered in order.
+def _serve(conn) -> None:
+    """The worker's loop (a process's main, or a thread): set-up, reset, frame, close messages, answered in order.
 
     A set-up names its own builder (``setup["build"]``, a top-level function that pickle
     sends by name), so this module knows nothing of what is measured: the builder returns
     an object with ``reset()``, ``measure_job(job)`` and ``close()``.
     """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)     # the loop decides what a Ctrl-C stops
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the loop decides what a Ctrl-C stops
     meter = None
-    while True:
-        try:
-            msg = conn.recv()
-        except (EOFError, OSError):
-            break
-        kind = msg[0]
-        if kind == "close":
-            break
-        try:
-            if kind == "setup":
-                if meter is not None:
-                    meter.close()
-                meter = None
-                meter = msg[1]["build"](msg[1])
-                conn.send(("ready",))
-            elif kind == "reset":
-                meter.reset()
-            elif kind == "frame":
-                conn.send(("frame", meter.measure_job(msg[1])))
-        except Exception as exc:  # noqa: BLE001 - handed to the loop, which raises it
-            conn.send(("error", exc))
-    if meter is not None:
-        meter.close()
-    conn.close()
+    try:
+        while True:
+            try:
+                msg = conn.recv()
+            except (EOFError, OSError):
+                break
+            kind = msg[0]
+            if kind == "close":
+                break
+            try:
+                if kind == "setup":
+                    if meter is not None:
+                        meter.close()
+                    meter = None
+                    meter = msg[1]["build"](msg[1])
+                    conn.send(("ready",))
+                elif kind == "reset":
+                    meter.reset()
+                elif kind == "frame":
+                    conn.send(("frame", meter.measure_job(msg[1])))
+            except Exception as exc:  # noqa: BLE001 - handed to the loop, which raises it
+                conn.send(("error", exc))
+    finally:
+        if meter is not None:
+            meter.close()
+        conn.close()
