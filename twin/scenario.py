@@ -27,6 +27,8 @@ from pathlib import Path
 from typing import Any
 
 from .errors import ScenarioError
+from .scenario_text import toml_text
+from .toolpath import check_toolpath_file
 
 __all__ = [
     "Scenario",
@@ -36,11 +38,14 @@ __all__ = [
     "SensorConfig",
     "ControllerConfig",
     "PlantConfig",
+    "DriveConfig",
+    "AxesConfig",
     "SCENARIO_DIR",
     "load_scenario",
     "list_scenarios",
     "resolve_scenario_path",
     "parse_override",
+    "axis_pair",
 ]
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
@@ -57,6 +62,19 @@ def _c(default, choices, doc=""):
     return field(default=default, metadata={"choices": tuple(choices), "doc": doc})
 
 
+def _axes(default, lo=None, hi=None, doc=""):
+    """A number for both axes, or ``[x, y]``: kept as written (a float or a list of two)."""
+    return field(default=default, metadata={"range": (lo, hi), "per_axis": True,
+                                            "doc": doc + " (one number: both axes; [x, y]: per axis)"})
+
+
+def axis_pair(value) -> tuple[float, float]:
+    """``(x, y)`` of a per-axis key's value: one number means both axes."""
+    if isinstance(value, (list, tuple)):
+        return float(value[0]), float(value[1])
+    return float(value), float(value)
+
+
 @dataclass
 class RunConfig:
     duration_s: float = _f(10.0, 0.01, 3600.0, "simulated time")
@@ -64,11 +82,15 @@ class RunConfig:
     seed: int = _f(0, 0, 2**32 - 1, "seed of every random stream in the run")
     warmup_s: float = _f(1.0, 0.0, 3600.0, "start-up excluded from the RMS metrics")
     summary: str = field(default="", metadata={"doc": "one line shown by `twin list`"})
+    name: str = field(default="", metadata={"doc": "the scenario's name in outputs (empty: the file's name)"})
 
 
 @dataclass
 class TrajectoryConfig:
-    kind: str = _c("sine", ("sine", "circle", "ramp", "random", "hold"))
+    kind: str = _c("sine", ("sine", "circle", "ramp", "random", "hold", "file"))
+    direction: str = _c("ccw", ("ccw", "cw"), "circle: counter-clockwise or clockwise (seen from +z, y up)")
+    lead_in_deg: float = _f(0.0, 0.0, 720.0, "circle: arc run before the start point at the bottom of the "
+                            "circle (the ISO 230-4 lead-in; the circle passes the bottom after it)")
     amplitude_mm: float = _f(1.0, 0.0, 50.0, "sine/ramp/random amplitude (half peak-to-peak)")
     frequency_hz: float = _f(0.2, 0.0, 50.0, "sine/ramp frequency, circle revolutions per second")
     radius_mm: float = _f(10.0, 0.0, 50.0, "circle radius")
@@ -77,15 +99,24 @@ class TrajectoryConfig:
                             metadata={"length": 2, "range": (-50.0, 50.0), "doc": "centre [x, y]"})
     bandwidth_hz: float = _f(0.5, 0.01, 50.0, "random: highest frequency present")
     corner_s: float = _f(0.1, 0.0, 10.0, "ramp: rounding of the reversals")
+    path: str = field(default="", metadata={
+        "doc": "file: a CSV (t_s, x_mm, y_mm) or a G-code program (.nc/.ngc/.gcode/.tap: G0-G3, F in mm/min); "
+               "relative to the scenario file, or to the working folder in --set"})
+    rapid_mm_min: float = _f(1500.0, 1.0, 1e6, "file: G0 traverse rate")
+    max_feed_mm_min: float = _f(1500.0, 1.0, 1e6, "file: the axes' feed limit (F above it is clipped)")
+    acceleration_mm_s2: float = _f(200.0, 0.1, 1e6, "file: path acceleration limit (also centripetal on arcs)")
+    junction_deviation_mm: float = _f(0.01, 0.0, 10.0,
+                                      "file: corner blending: how far a corner's arc may cut it (0: exact stop)")
 
 
 @dataclass
 class MachineConfig:
     squareness_urad: float = _f(0.0, -20000.0, 20000.0, "Y guideway tilt towards -X (Sxy)")
-    lead_error_um: float = _f(0.0, -2000.0, 2000.0, "cumulative lead error over the travel")
+    lead_error_um: float = _axes(0.0, -2000.0, 2000.0, "cumulative lead error over the travel")
     periodic_lead_error_um: float = _f(0.0, 0.0, 100.0, "once-per-revolution lead error, amplitude (screw wobble)")
-    straightness_um: float = _f(0.0, -2000.0, 2000.0, "guideway bow over the travel (both axes)")
-    backlash_um: float = _f(0.0, 0.0, 2000.0, "screw/nut play, full width")
+    straightness_um: float = _axes(0.0, -2000.0, 2000.0, "guideway bow over the travel: x = the X axis' "
+                                   "deviation along y, y = the Y axis' deviation along x")
+    backlash_um: float = _axes(0.0, 0.0, 2000.0, "screw/nut play, full width")
     thermal_growth_ppm: float = _f(0.0, -1000.0, 1000.0, "screw growth at the start")
     thermal_ramp_ppm_per_s: float = _f(0.0, -100.0, 100.0, "screw growth rate during the run")
     friction: str = _c("light", FRICTION_PRESETS, "lubrication state (App. F)")
@@ -135,6 +166,9 @@ class ControllerConfig:
     corrector_gain: float = _f(0.0, 0.0, 1000.0, "model input corrector Kp2 (V/mm)")
     kc: float = _f(10.0, 0.0, 1000.0, "PI proportional gain (V/mm)")
     ti_s: float = _f(0.05, 1e-4, 100.0, "PI integral time")
+    axis_gain_scale: list = field(default_factory=lambda: [1.0, 1.0], metadata={
+        "length": 2, "range": (0.01, 100.0),
+        "doc": "[x, y] multiplier on each axis' PI gain (Kc and Kc / Ti alike): a servo mismatch; [1, 1] matched"})
     feedforward: bool = field(default=False, metadata={"doc": "velocity feedforward from the reference"})
     friction_feedforward: bool = field(default=False, metadata={
         "doc": "Coulomb friction feedforward: the model's friction voltage x sign of the reference velocity"})
@@ -155,6 +189,33 @@ class PlantConfig:
     kind: str = _c("mujoco", ("mujoco", "transfer-function"))
 
 
+@dataclass
+class DriveConfig:
+    """Motor + screw of each axis (both alike: the predictors hold one model for both)."""
+
+    lead_mm: float = _f(2.0, 0.1, 100.0, "screw lead, mm per revolution")
+    torque_constant_nm_per_a: float = _f(0.064, 1e-4, 10.0, "motor torque constant Kt")
+    back_emf_v_s_per_rad: float = _f(-1.0, -1.0, 10.0, "back-EMF constant Ke (-1: equal to Kt, as in SI units)")
+    resistance_ohm: float = _f(4.0, 0.01, 1000.0, "armature resistance (inductance neglected)")
+    rotor_inertia_kg_m2: float = _f(2.5e-5, 1e-8, 1.0, "rotor + screw + coupling inertia")
+    viscous_nm_s_per_rad: float = _f(2.4e-4, 0.0, 1.0, "bearing viscous loss")
+    voltage_limit_v: float = _f(10.0, 0.1, 1000.0, "amplifier output limit (the PI clips at it too)")
+    nut_friction_scale: float = _f(1.0, 0.0, 100.0, "screw/nut Coulomb friction over the machine.friction "
+                                   "preset's (e.g. a preloaded ballscrew nut's drag torque over a greased leadscrew's)")
+
+
+@dataclass
+class AxesConfig:
+    """What moves on each guideway, [x, y]: X carries the whole Y axis as well."""
+
+    carriage_mass_kg: list = field(default_factory=lambda: [2.0, 1.5], metadata={
+        "length": 2, "range": (0.01, 1000.0), "doc": "carriage plate masses [x, y] (the Y stack rides on X)"})
+    guideway_friction_n: list = field(default_factory=lambda: [1.0, 1.0], metadata={
+        "length": 2, "range": (0.0, 1000.0), "doc": "guideway Coulomb friction [x, y]"})
+    guideway_viscous_n_s_per_m: list = field(default_factory=lambda: [2.0, 2.0], metadata={
+        "length": 2, "range": (0.0, 1e5), "doc": "guideway viscous friction [x, y]"})
+
+
 SECTIONS = {
     "run": RunConfig,
     "trajectory": TrajectoryConfig,
@@ -162,6 +223,8 @@ SECTIONS = {
     "sensor": SensorConfig,
     "controller": ControllerConfig,
     "plant": PlantConfig,
+    "drive": DriveConfig,
+    "axes": AxesConfig,
 }
 
 
@@ -176,6 +239,8 @@ class Scenario:
     sensor: SensorConfig = field(default_factory=SensorConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
+    drive: DriveConfig = field(default_factory=DriveConfig)
+    axes: AxesConfig = field(default_factory=AxesConfig)
 
     @property
     def control_period_s(self) -> float:
@@ -204,6 +269,17 @@ class Scenario:
 
     def to_dict(self) -> dict:
         return {k: dataclasses.asdict(getattr(self, k)) for k in SECTIONS}
+
+    def to_toml(self, header: str = "") -> str:
+        """The resolved scenario as TOML, every key (overrides applied), ``header`` as comments.
+
+        ``load_scenario`` of the text gives this scenario back, name included.
+
+        >>> s = load_scenario("default", ["sensor.delay_ms=100"])
+        >>> "delay_ms = 100.0" in s.to_toml()
+        True
+        """
+        return toml_text(self.to_dict(), header)
 
     def replace(self, **sections_overrides: dict) -> "Scenario":
         """A copy with some keys changed: ``s.replace(sensor={"delay_ms": 100})``."""
@@ -275,6 +351,9 @@ def load_scenario(name_or_path: str = "default", overrides: list[str] | tuple = 
             raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
         name, source = path.stem, path.name
     raw = {k: dict(v) if isinstance(v, dict) else v for k, v in raw.items()}
+    if source != "defaults" and isinstance(raw.get("trajectory"), dict) and isinstance(raw["trajectory"].get("path"), str):
+        # a part program named in a scenario file sits beside it (an absolute path stays as it is)
+        raw["trajectory"]["path"] = str(path.parent / raw["trajectory"]["path"]) if raw["trajectory"]["path"] else ""
     for text in overrides:
         section, key, value = parse_override(text)
         if section not in SECTIONS:
@@ -300,7 +379,8 @@ def _build(raw: dict, name: str, source: str) -> Scenario:
                 raise ScenarioError(f"unknown key {sec}.{key} ({source}); allowed in [{sec}]: {allowed}")
             kwargs[key] = _check(f"{sec}.{key}", fields[key], value)
         sections[sec] = cls(**kwargs)
-    scenario = Scenario(name=name, **sections)
+    sections["run"].name = sections["run"].name or name      # the name travels with the keys (to_toml)
+    scenario = Scenario(name=sections["run"].name, **sections)
     _check_consistency(scenario)
     return scenario
 
@@ -317,9 +397,10 @@ def _check(key: str, f: dataclasses.Field, value):
         if not isinstance(value, bool):
             raise ScenarioError(f"{key} = {value!r}: expected true or false")
         return value
-    if kind in (int, float):
+    if kind in (int, float) and not (meta.get("per_axis") and isinstance(value, list)):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ScenarioError(f"{key} = {value!r}: expected {_type_name(kind)}")
+            expected = "one number (both axes) or [x, y]" if meta.get("per_axis") else _type_name(kind)
+            raise ScenarioError(f"{key} = {value!r}: expected {expected}")
         if kind is int and isinstance(value, float):
             if not value.is_integer():
                 raise ScenarioError(f"{key} = {value!r}: expected an integer")
@@ -327,6 +408,12 @@ def _check(key: str, f: dataclasses.Field, value):
         value = kind(value)
         _check_range(key, value, meta.get("range"))
         return value
+    if kind is float and meta.get("per_axis") and isinstance(value, list):
+        if len(value) != 2 or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
+            raise ScenarioError(f"{key} = {value!r}: expected one number (both axes) or [x, y]")
+        for v in value:
+            _check_range(key, float(v), meta.get("range"))
+        return [float(v) for v in value]
     if kind is str:
         if not isinstance(value, str):
             raise ScenarioError(f"{key} = {value!r}: expected a string")
@@ -373,6 +460,8 @@ def _check_schedule(key, value):
 
 
 def _check_consistency(s: Scenario):
+    if s.trajectory.kind == "file":
+        s.trajectory.path = check_toolpath_file(s.trajectory.path)     # made absolute
     c = s.controller
     linear = c.model in ("eq5.1", "eq5.3", "identified-linear") or (
         c.model == "auto" and s.plant.kind == "transfer-function")
@@ -391,5 +480,8 @@ def _check_consistency(s: Scenario):
         raise ScenarioError("sensor.kind = 'camera' needs plant.kind = 'mujoco' (the transfer-function plant has no table to film)")
     if s.controller.kind == "pi" and (s.controller.path_prediction != "zoh" or s.controller.corrector_gain > 0):
         raise ScenarioError("controller.path_prediction / corrector_gain need controller.kind = 'smith' or 'modified-smith'")
+    t = s.trajectory
+    if t.kind != "circle" and (t.direction != "ccw" or t.lead_in_deg != 0.0):
+        raise ScenarioError(f"trajectory.direction / lead_in_deg are for trajectory.kind = 'circle' (here '{t.kind}')")
     if s.controller.kind == "smith" and (s.controller.path_prediction != "zoh"):
         raise ScenarioError("controller.kind = 'smith' holds the residual (zoh); use 'modified-smith' for path_prediction")

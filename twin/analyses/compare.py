@@ -9,10 +9,17 @@ A set-up is named like ``metrics.json``'s controller field, plus the sensor:
 - any vision set-up + ``@continuous``: the same controller on emulated vision taken every
   cycle with no delay, the yardstick for what the camera's timing costs.
 
-The set-ups run in parallel over ``--workers`` processes (:class:`~twin.analyses.engine.Pool`,
-default: the cores this process may use), the rendered ones first so the cheap ones fill
-in at the end; the table is in the order asked for and every number is the one a serial
-run gives (each set-up is one deterministic run, wherever it runs).
+On a circle the table adds the ISO 230-4 circular deviation G and hysteresis H of each
+set-up's last whole revolution (:mod:`twin.analyses.circular`): every set-up also runs the
+circle the other way round (``--one-direction`` leaves that out, and H with it), and the
+path panel shows the radial deviation in um on a polar ring scale instead of a magnified
+path.  Every table has the contour error (the distance from the path, normal to it).
+
+The runs (each set-up, and each circle the other way round) go in parallel over
+``--workers`` processes (:class:`~twin.analyses.engine.Pool`, default: the cores this
+process may use), the rendered ones first so the cheap ones fill in at the end; the table
+is in the order asked for and every number is the one a serial run gives (each run is one
+deterministic simulation, wherever it runs).
 """
 
 from __future__ import annotations
@@ -68,48 +75,90 @@ def setup_overrides(name: str, s: Scenario) -> dict:
                      f"with PREDICTION one of {', '.join(PATH_PREDICTIONS)}")
 
 
-def _run_setup(task):
-    """One set-up (a pool task): ``(index, name, scenario)`` -> ``(index, name, result, metrics)``."""
+def _simulate(task):
+    """One run (a pool task): ``(index, label, scenario[, progress])`` -> ``(index, label, RunResult)``."""
     from ..sim.loop import simulate  # noqa: PLC0415
-    from ..sim.metrics import compute_metrics  # noqa: PLC0415
-    i, name, sc = task[:3]
-    progress = task[3] if len(task) > 3 else None
-    r = simulate(sc, progress=progress)
-    return i, name, r, compute_metrics(r)
+    i, label, sc = task[:3]
+    return i, label, simulate(sc, progress=task[3] if len(task) > 3 else None)
 
 
-def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None, workers: int = 1, done=None):
-    """Run every set-up; returns a list of (name, RunResult, metrics) in the order asked for.
+def _run_all(tasks, progress=None, workers: int = 1, done=None) -> list:
+    """The RunResult of every ``(label, scenario)`` in ``tasks``, in their order: here one after
+    another, or over ``workers`` processes, the rendered runs first (the long ones)."""
+    if workers <= 1 or len(tasks) <= 1:
+        results = []
+        for i, (label, sc) in enumerate(tasks):
+            results.append(_simulate((i, label, sc, progress(label, i, len(tasks)) if progress else None))[2])
+            if done:
+                done(label)
+        return results
+    from .engine import Pool  # noqa: PLC0415
+    order = sorted(range(len(tasks)), key=lambda i: tasks[i][1].sensor.kind != "camera")
+    results = [None] * len(tasks)
+    with Pool(workers) as pool:
+        for i, label, r in pool.map_unordered(_simulate, [(i, *tasks[i]) for i in order]):
+            results[i] = r
+            if done:
+                done(label)
+    return results
+
+
+def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None, both_directions: bool = False, workers: int = 1,
+            done=None):
+    """Run every set-up; returns a list of (name, RunResult, metrics).
+
+    On a circle each metrics dict gains ``"circle"``: G (and, with ``both_directions``,
+    where the set-up also runs the circle the other way, G bidirectional and H) of the
+    last whole revolution; None where the run holds less than one after its warm-up.
 
     Parameters
     ----------
-    s : Scenario
-    setups : sequence of str
     progress : callable, optional
-        ``progress(name, i, n) -> cycle callback`` for a serial run (one bar per set-up).
+        ``progress(label, i, n) -> cycle callback`` for a serial run (one bar per run).
     workers : int
-        Processes to run the set-ups on; 1: one after another here.
+        Processes to run on; 1: one run after another here.
     done : callable, optional
-        ``done(name)`` as each set-up finishes (a parallel run's progress).
+        ``done(label)`` as each run finishes (a parallel run's progress).
     """
+    from ..sim.metrics import compute_metrics  # noqa: PLC0415
+    from .circular.evaluation import reverse_direction  # noqa: PLC0415
+    circle = s.trajectory.kind == "circle"
     runs = [(name, s.replace(**setup_overrides(name, s))) for name in setups]  # validate all first
-    if workers <= 1 or len(runs) <= 1:
-        out = []
-        for i, (name, sc) in enumerate(runs):
-            out.append(_run_setup((i, name, sc, progress(name, i, len(runs)) if progress else None))[1:])
-            if done:
-                done(name)
-        return out
-    from .engine import Pool  # noqa: PLC0415
-    # the rendered set-ups are the long ones: first, so the short ones fill the gaps at the end
-    order = sorted(range(len(runs)), key=lambda i: runs[i][1].sensor.kind != "camera")
-    out = [None] * len(runs)
-    with Pool(workers) as pool:
-        for i, name, r, m in pool.map_unordered(_run_setup, [(i, *runs[i]) for i in order]):
-            out[i] = (name, r, m)
-            if done:
-                done(name)
+    reverse = {name: sc.replace(trajectory={"direction": reverse_direction(sc.trajectory.direction)})
+               for name, sc in runs} if circle and both_directions else {}
+    back_runs = [(f"{name} ({reverse[name].trajectory.direction})", reverse[name]) for name, _ in runs if name in reverse]
+    results = _run_all(runs + back_runs, progress, workers, done)
+    backs = dict(zip([name for name, _ in runs if name in reverse], results[len(runs):]))
+    out = []
+    for (name, _), r in zip(runs, results):
+        m = compute_metrics(r)
+        if circle:
+            m["circle"] = _circle_columns(r, backs.get(name))
+        out.append((name, r, m))
     return out
+
+
+def _circle_columns(r, back) -> dict | None:
+    """G / H of a circle run's last revolution, with the reverse run's when there is one;
+    None for a run that holds less than one revolution or has left the circle (diverged)."""
+    from .circular.evaluation import DIVERGED_SHARE, circle_figures, last_revolution  # noqa: PLC0415
+    traces = [t for t in (last_revolution(r), last_revolution(back) if back is not None else None) if t is not None]
+    radius = r.scenario.trajectory.radius_mm * 1e-3
+    if not traces or (back is not None and len(traces) < 2):
+        return None
+    for t in traces:
+        err = np.linalg.norm(t.xy_m - t.reference_m, axis=1)
+        if not np.all(np.isfinite(err)) or err.max() > DIVERGED_SHARE * radius:
+            return None
+    return circle_figures(traces, radius)
+
+
+def _g_h(m: dict) -> tuple[float, float]:
+    c = m.get("circle")
+    if not c:
+        return float("nan"), float("nan")
+    g = c["G_um"]["bidirectional"]
+    return g, (c["H_um"] if c["H_um"] is not None else float("nan"))
 
 
 def _cell(x: float, width: int) -> str:
@@ -121,8 +170,10 @@ def format_table(rows) -> str:
     the same controller also ran ``@continuous``, to continuous vision."""
     by_name = {n: m for n, _, m in rows}
     base = by_name.get("encoder-pi")
-    head = (f"{'controller set-up':48s}{'true RMS um':>12s}{'true max um':>12s}{'believed RMS':>13s}"
-            f"{'vision RMS':>11s}{'vs encoder':>11s}{'vs contin.':>11s}")
+    circle = any("circle" in m for _, _, m in rows)
+    head = (f"{'controller set-up':48s}{'true RMS um':>12s}{'true max um':>12s}{'contour RMS':>12s}"
+            f"{'contour max':>12s}{'believed RMS':>13s}{'vision RMS':>11s}{'vs encoder':>11s}{'vs contin.':>11s}"
+            + (f"{'G um':>9s}{'H um':>9s}" if circle else ""))
     lines = [head, "-" * len(head)]
     for name, _, m in rows:
         v = m["vision"]["rms_measurement_error_um"] if m["vision"] else float("nan")
@@ -130,9 +181,16 @@ def format_table(rows) -> str:
         cont = by_name.get(name + CONTINUOUS)
         vs_cont = m["rms_planar_error_um"] / cont["rms_planar_error_um"] if cont else float("nan")
         believed = m["encoder_believed_rms_error_um"] if name == "encoder-pi" else float("nan")
+        g, h = _g_h(m)
         lines.append(f"{name:48s}{_cell(m['rms_planar_error_um'], 12)}{_cell(m['max_planar_error_um'], 12)}"
-                     f"{_cell(believed, 13)}{_cell(v, 11)}{_cell(ratio, 11)}{_cell(vs_cont, 11)}")
-    lines.append("true = the tool point against the display; believed = what the encoder path thinks its error is")
+                     f"{_cell(m['rms_contour_error_um'], 12)}{_cell(m['max_contour_error_um'], 12)}"
+                     f"{_cell(believed, 13)}{_cell(v, 11)}{_cell(ratio, 11)}{_cell(vs_cont, 11)}"
+                     + (f"{_cell(g, 9)}{_cell(h, 9)}" if circle else ""))
+    lines.append("true = the tool point against the display; believed = what the encoder path thinks its error is; "
+                 "contour = distance from the path, normal to it")
+    if circle:
+        lines.append("G = ISO 230-4 circular deviation of the last revolution (both directions when H is shown), "
+                     "H = circular hysteresis between the directions")
     return "\n".join(lines)
 
 
@@ -141,110 +199,168 @@ def write_csv(rows, path: Path) -> None:
     with open(tmp, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["setup", "controller", "sensor", "rms_planar_error_um", "max_planar_error_um",
-                    "encoder_believed_rms_error_um", "vision_rms_measurement_error_um", "real_time_factor"])
+                    "encoder_believed_rms_error_um", "vision_rms_measurement_error_um", "real_time_factor",
+                    "rms_contour_error_um", "max_contour_error_um", "G_um", "H_um"])
         for name, _, m in rows:
+            g, h = _g_h(m)
             w.writerow([name, m["controller"], m["sensor"], f"{m['rms_planar_error_um']:.4f}", f"{m['max_planar_error_um']:.4f}",
                         f"{m['encoder_believed_rms_error_um']:.4f}",
                         f"{m['vision']['rms_measurement_error_um']:.4f}" if m["vision"] else "",
-                        f"{m['real_time_factor']:.3f}"])
+                        f"{m['real_time_factor']:.3f}", f"{m['rms_contour_error_um']:.4f}",
+                        f"{m['max_contour_error_um']:.4f}"] + [f"{v:.4f}" if np.isfinite(v) else "" for v in (g, h)])
     tmp.replace(path)
 
 
-def plot_compare(rows, path: Path, magnify: float = 200.0) -> None:
-    """True tool path against the reference (error magnified) and planar error over time.
-
-    A set-up whose magnified error would dwarf the trajectory (more than half its span,
-    e.g. a loop that diverged to the end stops) is left out of the path panel, so it
-    cannot squash the others to a dot, and named in the legend with its RMS; the error
-    panel's scale then follows the others.
-    """
-    from .plotting import plt, save_figure  # noqa: PLC0415
-    fig, (ax_path, ax_err) = plt.subplots(1, 2, figsize=(13, 6.5), gridspec_kw={"width_ratios": [1, 1.4]},
-                                          layout="constrained")
-    r0 = rows[0][1]
-    span = float(np.max(np.ptp(r0.reference_m, axis=0)))
-    ax_path.plot(r0.reference_m[:, 0] * 1e3, r0.reference_m[:, 1] * 1e3, "k--", lw=1, label="reference")
-    on_chart_max = []
-    for i, (name, r, m) in enumerate(rows):
+def _radial_panel(ax, rows) -> list[bool]:
+    """On a circle: each set-up's radial deviation (um) over its last revolution about its
+    least-squares centre (a ballbar's view), on a ring scale; a run with less than one
+    revolution after its warm-up is shown about the circle's nominal centre (a centre fitted
+    to part of a circle is not one).  Returns which set-ups are off the chart (not finite,
+    or off the circle by more than a tenth of the radius)."""
+    from .circular.evaluation import DIVERGED_SHARE, Trace, last_revolution, lsq_circle, radial_deviation  # noqa: PLC0415
+    from .circular.plots import ring_axes, ring_scale  # noqa: PLC0415
+    t = rows[0][1].scenario.trajectory
+    radius, nominal = t.radius_mm * 1e-3, np.asarray(t.center_mm) * 1e-3
+    curves, off, whole = [], [], True
+    for name, r, m in rows:
+        tr = last_revolution(r)
+        if tr is None:
+            whole = False
+            keep = r.t_s >= r.scenario.run.warmup_s
+            tr = Trace(r.scenario.trajectory.direction, r.true_m[keep], r.reference_m[keep])
+        ok = tr.xy_m.size > 0 and np.all(np.isfinite(tr.xy_m))
+        centre = (lsq_circle(tr.xy_m)[0] if whole else nominal) if ok else None
+        th, dr = radial_deviation(tr.xy_m, centre, radius) if ok else (None, None)
+        off.append(not ok or float(np.max(np.abs(dr))) > DIVERGED_SHARE * radius)
+        curves.append((th, None if off[-1] else dr * 1e6))
+    shown = [dr for _, dr in curves if dr is not None]
+    scale = ring_scale(min(map(np.min, shown)), max(map(np.max, shown))) if shown else (-1.0, 1.0, 0.5)
+    ring_axes(ax, scale)
+    for i, ((name, r, m), (th, dr)) in enumerate(zip(rows, curves)):
         colour = f"C{i % 10}"
-        keep = r.t_s >= r.scenario.run.warmup_s
-        e = (r.true_m - r.reference_m)[keep]
-        err_um = np.linalg.norm(r.reference_m - r.true_m, axis=1) * 1e6
-        worst = float(np.max(np.linalg.norm(e, axis=1))) if e.size else 0.0
-        off_chart = not np.isfinite(worst) or (span > 0 and magnify * worst > 0.5 * span)
-        if off_chart:
-            ax_path.plot([], [], color=colour, lw=1,
-                         label=f"{name} ({m['rms_planar_error_um']:.4g} um RMS: off this chart)")
-        else:
-            p = r.reference_m[keep] + magnify * e
-            ax_path.plot(p[:, 0] * 1e3, p[:, 1] * 1e3, color=colour, lw=1,
-                         label=f"{name} ({m['rms_planar_error_um']:.1f} um RMS)")
-            on_chart_max.append(float(np.nanmax(err_um)) if np.any(np.isfinite(err_um)) else np.nan)
-        ax_err.plot(r.t_s, err_um, color=colour, lw=0.8, label=name + (" (off the path chart)" if off_chart else ""))
-    ax_path.set_aspect("equal")
-    ax_path.set_xlabel("x (mm)")
-    ax_path.set_ylabel("y (mm)")
-    ax_path.set_title(f"true tool path, error magnified {magnify:g}x")
-    ax_path.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2)
-    ax_err.set_xlabel("time (s)")
-    ax_err.set_ylabel("|reference - true| (um)")
-    ax_err.set_yscale("log")
-    top = [v for v in on_chart_max if np.isfinite(v) and v > 0]
-    if top and len(on_chart_max) < len(rows):
-        ax_err.set_ylim(1e-2, 5.0 * max(top))
+        if dr is None:
+            ax.plot([], [], color=colour, lw=1, label=f"{name} (off this chart)")     # a status, not a figure
+            continue
+        g = (m.get("circle") or {}).get("G_um", {}).get(r.scenario.trajectory.direction)
+        if whole:                      # one revolution: drawn by angle, closed
+            order = np.argsort(th)
+            th, dr = np.append(th[order], th[order][0]), np.append(dr[order], dr[order][0])
+        ax.plot(th, dr, color=colour, lw=1, label=f"{name} (G {g:.1f} um)" if g is not None else name)
+    what = (f"last revolution, {t.direction}, about the LSQ centre" if whole else
+            f"{t.direction}, less than one revolution after the warm-up: about the nominal centre")
+    ax.set_title(f"radial deviation, {scale[2]:g} um / division\n({what})", fontsize=9)
+    return off
+
+
+def plot_compare(rows, path: Path) -> float:
+    """The tool path beside the planar error against time; returns the deviation factor.
+
+    The path panel: on a circle, the radial deviation in um on a polar ring scale (what a
+    ballbar shows, :func:`_radial_panel`); on one axis, the deviation against position;
+    otherwise the path with every set-up's deviation magnified by one factor.  Set-ups
+    that did not complete (diverged, stopped) are left out of the path panel and the main
+    error panel's scale and shown in a panel of their own below it.  The panels are
+    :mod:`twin.sim.plotting`'s, so ``twin run``'s plot reads the same.
+    """
+    from ..sim.deviation import magnification  # noqa: PLC0415
+    from ..sim.plotting import Drawn, comparison_error_panels, path_panel, plt, save_figure  # noqa: PLC0415
+    runs = [Drawn(name, r, m, f"C{i % 10}") for i, (name, r, m) in enumerate(rows)]
+    factor = magnification((d.result, d.metrics) for d in runs)
+    circle = rows[0][1].scenario.trajectory.kind == "circle"
+    bad = any(not d.ok for d in runs)
+    fig = plt.figure(figsize=(14, 7), layout="constrained")
+    if circle:             # the layout engine leaves a polar axes' title no room of its own
+        fig.get_layout_engine().set(rect=(0.0, 0.0, 1.0, 0.95))
+    grid = fig.add_gridspec(2 if bad else 1, 2, width_ratios=[1, 1.35], height_ratios=[3, 1] if bad else [1])
+    ax_path = fig.add_subplot(grid[:, 0], projection="polar" if circle else None)
+    if circle:
+        _radial_panel(ax_path, rows)
+        ax_path.legend(fontsize=6, loc="center", framealpha=0.9)      # in the ring scale's hole
     else:
-        ax_err.set_ylim(bottom=1e-2)
-    ax_err.axvspan(0, r0.scenario.run.warmup_s, color="0.9", label="warm-up")
-    ax_err.set_title(f"planar error of the true tool point: {r0.scenario.name}")
-    ax_err.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3)
+        path_panel(ax_path, runs, factor)
+    comparison_error_panels(fig, grid[0, 1], grid[1, 1] if bad else None, runs, rows[0][1].scenario.name)
     save_figure(fig, path, dpi=120)
+    return factor
 
 
 def add_arguments(q, scenario_args) -> None:
     scenario_args(q)
     q.add_argument("--controllers", default=None, metavar="A,B,...",
                    help="set-ups, default: " + ",".join(DEFAULT_SETUPS))
-    q.add_argument("--out", metavar="DIR", help="output folder (default results/compare-SCENARIO)")
+    q.add_argument("--out", metavar="DIR", help="output folder (default results/compare-SCENARIO, "
+                                                "results/compare-SCENARIO-DIGEST for a variant)")
     q.add_argument("--rerun", metavar="FILE.rrd", help="also write a recording with every tool path")
+    q.add_argument("--one-direction", action="store_true",
+                   help="on a circle, run each set-up in the scenario's direction only (no H, G of that direction)")
     q.add_argument("--workers", type=int, default=None, metavar="N",
                    help="processes to run the set-ups on (default: the cores available; 1: one after another)")
 
 
-def _workers(asked: int | None, n_setups: int) -> int:
+def main_run(rows):
+    """The run a recording is built around: the completed vision set-up with the lowest RMS
+    (its camera frames and vision timing are shown), else the first."""
+    from ..sim.deviation import completed  # noqa: PLC0415
+    fit = [row for row in rows if row[2]["sensor"] != "encoder" and completed(row[1], row[2])]
+    return min(fit, key=lambda row: row[2]["rms_planar_error_um"]) if fit else rows[0]
+
+
+def write_setup_scenarios(rows, out: Path, command: str) -> None:
+    """``out/setups/SET-UP.toml``: each set-up's resolved scenario, ``twin run`` repeats that row."""
+    from ..sim.provenance import write_scenario  # noqa: PLC0415
+    from ..sim.recording import entity_slug  # noqa: PLC0415
+    for name, r, _ in rows:
+        folder = out / "setups" / entity_slug(name)
+        write_scenario(folder, r.scenario, f"{command}  (set-up {name})")
+
+
+def _workers(asked: int | None) -> int:
     if asked is not None and asked < 1:
         raise UsageError(f"--workers {asked}: give at least 1 (1 runs the set-ups one after another)")
     if asked is None:
         from ..sensing.frame_worker import usable_cores  # noqa: PLC0415
         asked = usable_cores()
-    return max(1, min(asked, n_setups))
+    return asked
 
 
 def run_command(args) -> int:
+    from ..sim.provenance import command_of, default_output_dir, note_replaced, write_provenance  # noqa: PLC0415
     s = load_scenario(args.scenario, args.set)
     setups = [c.strip() for c in args.controllers.split(",")] if args.controllers else list(DEFAULT_SETUPS)
-    out = Path(args.out) if args.out else Path("results") / f"compare-{s.name}"
+    variant = "" if setups == list(DEFAULT_SETUPS) else ",".join(setups)
+    out = Path(args.out) if args.out else default_output_dir(s, "compare-", variant)
     check_writable(out, "--out")
     check_writable(args.rerun, "--rerun", is_dir=False)
-    workers = _workers(args.workers, len(setups))
+    note_replaced(out, s)
+    workers = _workers(args.workers)
 
     def progress(name, i, n):
         return cycle_progress(f"[{i + 1}/{n}] {name}", s.n_cycles)
 
     if workers > 1:
-        bar = progress_bar(len(setups), f"{len(setups)} set-ups on {workers} processes", "set-up")
-        rows = compare(s, setups, workers=workers, done=lambda name: bar.update(1))
+        n_runs = len(setups) * (2 if s.trajectory.kind == "circle" and not args.one_direction else 1)
+        bar = progress_bar(n_runs, f"{n_runs} runs on {workers} processes", "run")
+        rows = compare(s, setups, both_directions=not args.one_direction, workers=min(workers, n_runs),
+                       done=lambda label: bar.update(1))
         bar.close()
     else:
-        rows = compare(s, setups, progress)
+        rows = compare(s, setups, progress, both_directions=not args.one_direction)
     out.mkdir(parents=True, exist_ok=True)
     print(format_table(rows))
+    command = command_of(args)
     write_csv(rows, out / "compare.csv")
     atomic_write_text(out / "compare.json", json.dumps({n: m for n, _, m in rows}, indent=2) + "\n")
-    plot_compare(rows, out / "compare.png")
-    print(f"wrote {out / 'compare.csv'}, {out / 'compare.png'}")
+    factor = plot_compare(rows, out / "compare.png")
+    write_provenance(out, s, args)
+    write_setup_scenarios(rows, out, command)
+    from ..sim.deviation import moving_axes  # noqa: PLC0415
+    shown = f"deviation x{factor:g}" if len(moving_axes(rows[0][1].reference_m)) == 2 else "deviation against position"
+    print(f"wrote {out}/: compare.csv, compare.json, compare.png ({shown}), scenario.toml, "
+          f"setups/*/scenario.toml (twin run one to repeat its row)")
     if args.rerun:
         from ..sim.recording import write_recording  # noqa: PLC0415 - rerun only when asked for
-        best = min(rows[1:] or rows, key=lambda row: row[2]["rms_planar_error_um"])
-        write_recording(best[1], Path(args.rerun), extra_paths={n: r for n, r, _ in rows})
-        print(f"wrote {args.rerun} (open it with: rerun {args.rerun})")
+        name, main, metrics = main_run(rows)
+        write_recording(main, Path(args.rerun), camera_frames=main.camera_frames, extra_paths={n: r for n, r, _ in rows},
+                        metrics=metrics, extra_metrics={n: m for n, _, m in rows}, main_label=name, error_gain=factor)
+        print(f"wrote {args.rerun}: every set-up (deviation x{factor:g}), main run {name} with its "
+              f"{len(main.camera_frames)} camera frames (open it with: rerun {args.rerun})")
     return 0

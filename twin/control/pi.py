@@ -24,8 +24,9 @@ class PILaw:
 
     Parameters
     ----------
-    kc_v_per_m : float
-        Proportional gain in V per metre (the scenario's V/mm x 1000).
+    kc_v_per_m : float or sequence of float
+        Proportional gain in V per metre (the scenario's V/mm x 1000); one per axis for
+        axes tuned apart (a servo mismatch), the integral time being the same.
     ti_s : float
         Integral time.
     dt : float
@@ -35,8 +36,9 @@ class PILaw:
     """
 
     def __init__(self, kc_v_per_m: float, ti_s: float, dt: float, limit_v: float = 10.0, n_axes: int = 2):
-        self.kc = float(kc_v_per_m)
-        self.ki_dt = self.kc * dt / ti_s
+        kc = np.broadcast_to(np.asarray(kc_v_per_m, dtype=float), (n_axes,))
+        self.kc = kc.tolist()                        # per axis, V/m
+        self.ki_dt = [k * dt / ti_s for k in self.kc]
         self.limit = float(limit_v)
         self.n_axes = n_axes
         self.reset()
@@ -56,28 +58,19 @@ class PILaw:
     def update(self, error_m: np.ndarray, feedforward_v: np.ndarray | float = 0.0) -> np.ndarray:
         """Voltage for this cycle from the error (m) plus any feedforward (V)."""
         # plain Python floats per axis: on two-element arrays numpy's per-call overhead is
-        # most of the cost of the whole control law (the loop hands arrays and 0.0)
-        # (tolist gives Python floats of any float array, the same numbers as a float64 copy)
-        errors = error_m.tolist() if isinstance(error_m, np.ndarray) else np.asarray(error_m, dtype=float).tolist()
-        if isinstance(feedforward_v, (float, int)):
-            ffs = (float(feedforward_v),) * self.n_axes
-        elif isinstance(feedforward_v, np.ndarray):
-            ffs = feedforward_v.tolist()
-        else:
-            ffs = np.asarray(feedforward_v, dtype=float).ravel().tolist() if not np.isscalar(feedforward_v) else (
-                (float(feedforward_v),) * self.n_axes)
+        # most of the cost of the whole control law
+        errors = np.asarray(error_m, dtype=float).tolist()
+        ffs = ([float(feedforward_v)] * self.n_axes if np.isscalar(feedforward_v)
+               else np.asarray(feedforward_v, dtype=float).tolist())
         kc, ki_dt, limit, integral = self.kc, self.ki_dt, self.limit, self._integral
         out = []
-        i = 0
-        for e, ff in zip(errors, ffs):
-            held = integral[i]
-            trial = held + ki_dt * e
-            u = kc * e + trial + ff
+        for i, (e, ff) in enumerate(zip(errors, ffs)):
+            trial = integral[i] + ki_dt[i] * e
+            u = kc[i] * e + trial + ff
             # integrate only inside the limit, or where the error pulls the output back
             if abs(u) > limit and u * e > 0.0:
-                u -= trial - held
+                u -= trial - integral[i]
             else:
                 integral[i] = trial
             out.append(limit if u > limit else (-limit if u < -limit else u))
-            i += 1
         return np.array(out)
