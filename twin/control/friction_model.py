@@ -74,10 +74,11 @@ class CoulombTF(DiscreteTF):
         # the threshold on the velocity increment: friction voltage through the numerator
         self._friction = self._coulomb_v * float(np.sum(self.num))
 
-    _VIEWS = DiscreteTF._VIEWS + ("_dy_head", "_dy_new", "_dy_old", "_dv_tail")
+    _VIEWS = DiscreteTF._VIEWS + ("_dy_head", "_dy_new", "_dy_old", "_dv_tail", "_dv1")
 
     def reset(self, y0: float = 0.0) -> None:
         self._dy = np.zeros(max(len(self.den_velocity) - 1, 1))
+        self._dy_last = 0.0
         super().reset(y0)
         self._y_now = float(y0)
 
@@ -86,6 +87,8 @@ class CoulombTF(DiscreteTF):
         self._dy_head = self._dy[: len(self.den_velocity) - 1]
         self._dy_new, self._dy_old = self._dy[1:], self._dy[:-1]
         self._dv_tail = self.den_velocity[1:]
+        # one velocity pole (Eq. 5.1's structure): its product on floats, as a 1-long dot makes it
+        self._dv1 = float(self.den_velocity[1]) if len(self.den_velocity) == 2 else None
 
     @property
     def output(self) -> float:
@@ -95,14 +98,17 @@ class CoulombTF(DiscreteTF):
         self._u_new[:] = self._u_old
         self._u[0] = u
         # fixed views and ndarray.dot (see DiscreteTF.step): the same numbers, a third the cost
-        free = float(self.num.dot(self._u_tail) - self._dv_tail.dot(self._dy_head))
+        if self._dv1 is not None:
+            free = float(self.num.dot(self._u_tail)) - self._dv1 * self._dy_last
+        else:
+            free = float(self.num.dot(self._u_tail) - self._dv_tail.dot(self._dy_head))
         if abs(free) <= self._friction:
             dy = 0.0
         else:
             dy = free - math.copysign(self._friction, free)
         if len(self._dy) > 1:
             self._dy_new[:] = self._dy_old
-        self._dy[0] = dy
+        self._dy[0] = self._dy_last = dy
         self._y_now += dy
         return self._y_now
 

@@ -146,6 +146,9 @@ class SmithPredictor(FeedbackEstimator):
         if self.adaptation > 0 and (not hasattr(model, "coulomb_v") or reference_m is None):
             raise ValueError("friction adaptation needs a model with friction (CoulombTF) and the reference")
         self.reference_mm = None if reference_m is None else np.asarray(reference_m, dtype=float) * 1e3
+        # the reference anchor reads a row every cycle: Python floats, as the rows hold them
+        self._reference_rows = (self.reference_mm[:, :n_axes].tolist()
+                                if self.reference_mm is not None and self.interpolating else None)
         self.delay = int(delay_cycles)
         self.interval = max(1, int(interval_cycles))
         self.horizon = max(self.delay, self.interval)     # P in Y(t+P)
@@ -187,7 +190,8 @@ class SmithPredictor(FeedbackEstimator):
         self.model_output_mm = pos_mm.copy()
 
     def estimate(self, k: int, released: list) -> np.ndarray:
-        ym = np.array([m.output for m in self.models])
+        self._ym = [m.output for m in self.models]
+        ym = np.array(self._ym)
         self.model_output_mm = ym
         self._record(k, ym)
         for meas in released:
@@ -284,8 +288,9 @@ class SmithPredictor(FeedbackEstimator):
                 # PA: the plant is on the reference at t+P.  PM: the model moves as the
                 # reference does from now to t+P.  (r(t+P) for both would drive the
                 # residual to zero at t+P and throw away the model drift it must carry.)
-                r_k = self.reference_mm[min(k, len(self.reference_mm) - 1), : self.n_axes]
-                model[-1] = self.model_output_mm + (r_f - r_k)
+                # on Python floats: ym + (r(t+P) - r(k)), the array form's two roundings
+                r_k = self._reference_rows[min(k, len(self._reference_rows) - 1)]
+                model[-1] = [y + (f - r) for y, f, r in zip(self._ym, r_f.tolist(), r_k)]
             t_eval = min(float(k), float(t_f))
         else:
             # never run a prediction more than one interval past its data (lost frames)
