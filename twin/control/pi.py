@@ -58,10 +58,15 @@ class PILaw:
     def update(self, error_m: np.ndarray, feedforward_v: np.ndarray | float = 0.0) -> np.ndarray:
         """Voltage for this cycle from the error (m) plus any feedforward (V)."""
         # plain Python floats per axis: on two-element arrays numpy's per-call overhead is
-        # most of the cost of the whole control law
-        errors = np.asarray(error_m, dtype=float).tolist()
-        ffs = ([float(feedforward_v)] * self.n_axes if np.isscalar(feedforward_v)
-               else np.asarray(feedforward_v, dtype=float).tolist())
+        # most of the cost of the whole control law (the loop hands a float64 array and 0.0:
+        # tolist of it is the asarray(float) copy's numbers, without the copy)
+        errors = (error_m.tolist() if type(error_m) is np.ndarray and error_m.dtype == np.float64
+                  else np.asarray(error_m, dtype=float).tolist())
+        if type(feedforward_v) is float:
+            ffs = [feedforward_v] * self.n_axes
+        else:
+            ffs = ([float(feedforward_v)] * self.n_axes if np.isscalar(feedforward_v)
+                   else np.asarray(feedforward_v, dtype=float).tolist())
         kc, ki_dt, limit, integral = self.kc, self.ki_dt, self.limit, self._integral
         out = []
         for i, (e, ff) in enumerate(zip(errors, ffs)):

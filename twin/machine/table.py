@@ -160,6 +160,7 @@ class XYTable:
             m.eq_data[eq, :5] = bow_polycoef(mc, i)
         # per axis: the nut's play, half each side of the carriage
         self._half_play = 0.5 * np.array(axis_pair(mc.backlash_um)) * 1e-6
+        self._no_play = bool(np.all(self._half_play <= 0))
         for eq, ten, half_play in zip(self._eq_rigid, self._tendon, self._half_play.tolist()):
             rigid = half_play <= 0.0
             m.eq_active0[eq] = rigid
@@ -291,6 +292,9 @@ class XYTable:
         out[0:2] = nut - np.einsum("ai,ai->a", lead, rotor[:, None] ** self._powers)
         gap = carriage - nut
         hp = self._half_play
-        out[2:4] = np.where(hp <= 0, gap, np.sign(gap) * np.maximum(0.0, np.abs(gap) - hp))
+        if self._no_play:                  # what np.where picks on both axes, without the other side
+            out[2:4] = gap
+        else:
+            out[2:4] = np.where(hp <= 0, gap, np.sign(gap) * np.maximum(0.0, np.abs(gap) - hp))
         out[4:6] = bow - eq[self._eq_bow, 2] * carriage ** 2
         return out
