@@ -67,19 +67,23 @@ def measure(name: str, duration_s: float = 10.0, repeats: int = 5) -> dict:
     table.reset(run.reference_m[0])
     replay(n - 1)
     drift_m = float(np.max(np.abs(table.carriage_position_m() - run.carriage_m[-1])))
-    loops, bares = [], []
+    loops, bares, loops_cpu, bares_cpu = [], [], [], []
     for _ in range(repeats):
         parts = assemble(s)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         simulate(s, parts=parts)
         loops.append(time.perf_counter() - t0)
+        loops_cpu.append(time.thread_time() - c0)
         table.reset(run.reference_m[0])
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         replay(n)
         bares.append(time.perf_counter() - t0)
+        bares_cpu.append(time.thread_time() - c0)
     loop_s, bare_s = min(loops), min(bares)
     return {"setup": name, "simulated_s": duration_s, "physics_steps": n * substeps, "loop_s": loop_s,
             "bare_mj_step_s": bare_s, "real_time_factor": duration_s / loop_s, "loop_over_bare": loop_s / bare_s,
+            # the same ratio on this thread's CPU time: what a busy machine's other work disturbs least
+            "loop_over_bare_cpu": min(loops_cpu) / min(bares_cpu),
             "python_us_per_cycle": (loop_s - bare_s) / n * 1e6, "aim": AIMS.get(name, DEFAULT_AIM),
             "replay_end_difference_m": drift_m}
 
@@ -89,14 +93,17 @@ def main() -> dict:
     rows = [measure(name) for name in SETUPS]
     print(f"loop benchmark: default sine, 10 s, 500 Hz control, {rows[0]['physics_steps']} physics steps; "
           "predictors on emulated vision 100 ms / 50 cycles")
-    print(f"  {'set-up':36s}{'loop ms':>9s}{'bare ms':>9s}{'us/cycle':>10s}{'RTF':>7s}{'loop/bare':>11s}{'aim':>7s}")
+    print(f"  {'set-up':36s}{'loop ms':>9s}{'bare ms':>9s}{'us/cycle':>10s}{'RTF':>7s}{'loop/bare':>11s}"
+          f"{'(CPU)':>8s}{'aim':>7s}")
     for r in rows:
         ok = "ok" if r["loop_over_bare"] <= r["aim"] else "MISSED"
         print(f"  {r['setup']:36s}{r['loop_s'] * 1e3:9.1f}{r['bare_mj_step_s'] * 1e3:9.1f}{r['python_us_per_cycle']:10.1f}"
-              f"{r['real_time_factor']:7.1f}{r['loop_over_bare']:10.2f}x  <= {r['aim']:.1f}x {ok}")
+              f"{r['real_time_factor']:7.1f}{r['loop_over_bare']:10.2f}x{r['loop_over_bare_cpu']:7.2f}x"
+              f"  <= {r['aim']:.1f}x {ok}")
     worst = max(r["replay_end_difference_m"] for r in rows)
     print(f"  (bare loops replay each loop's voltages; carriages at the last cycle differ by at most "
-          f"{worst * 1e6:.2f} um; us/cycle = the Python around the physics)")
+          f"{worst * 1e6:.2f} um; us/cycle = the Python around the physics; (CPU) = the ratio of this "
+          "thread's CPU times, which other processes on the machine disturb less)")
     return {"loop": {r["setup"]: r for r in rows}, "loop_over_bare": {r["setup"]: r["loop_over_bare"] for r in rows}}
 
 
