@@ -35,7 +35,7 @@ ROI_PX = 192
 CAMERA = ['sensor.kind="camera"', "sensor.delay_ms=100", 'controller.kind="smith"']
 #: where the frames are measured, as sensor.render_worker says; the figures use auto's kind
 WORKERS = ("off", "process", "thread")
-BESIDE = "process"
+BESIDE = "thread"
 
 
 def _camera_parts(width=640, height=480, roi_px=0):

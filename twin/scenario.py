@@ -154,8 +154,8 @@ class SensorConfig:
     roi_px: int = _f(0, 0, 1280, "region of interest: side of the window read out around the expected target, "
                      "camera pixels (0: the full frame)")
     render_worker: str = _c("auto", ("auto", "process", "thread", "off"),
-                            "where camera frames are rendered and measured: beside the loop in a process or a "
-                            "thread (auto: a process, with 2+ cores and a delay), or in the loop (off); the same "
+                            "where camera frames are rendered and measured: beside the loop in a thread or a "
+                            "process (auto: a thread, with 2+ cores and a delay), or in the loop (off); the same "
                             "numbers every way")
 
 

@@ -53,8 +53,9 @@ from .vision import COARSE_SCALE, TargetDetector
 
 __all__ = ["CameraSensor", "build_camera_parts", "RENDER_WORKERS"]
 
-#: where frames are measured: beside the loop in a process or a thread, or in the loop;
-#: ``auto`` = in a process when it can help (2+ cores, a delay)
+#: where frames are measured: beside the loop in a thread or a process, or in the loop;
+#: ``auto`` = in a thread when it can help (2+ cores, a delay): measured faster than a
+#: process in the loop (``benchmarks/bench_camera.py``), and nothing to start
 RENDER_WORKERS = ("auto", "process", "thread", "off")
 
 
@@ -139,8 +140,8 @@ class CameraSensor(Sensor):
     record_scale : int
         Downsampling of the kept frames.
     render_worker : {"auto", "process", "thread", "off"}
-        Measure the frames beside the loop in a :class:`FrameWorker` process or thread
-        (``auto``: a process, when the machine has two cores and the measurements a
+        Measure the frames beside the loop in a :class:`FrameWorker` thread or process
+        (``auto``: a thread, when the machine has two cores and the measurements a
         delay), or in the loop.  A worker needs ``sensor_cfg``.
     sensor_cfg : twin.scenario.SensorConfig, optional
         The configuration the parts were built from (what a worker rebuilds them with).
@@ -183,7 +184,7 @@ class CameraSensor(Sensor):
         self.wait_s = 0.0
         self.worker = None
         if render_worker == "auto":
-            render_worker = "process" if usable_cores() >= 2 and schedule.delay_cycles > 0 else "off"
+            render_worker = "thread" if usable_cores() >= 2 and schedule.delay_cycles > 0 else "off"
         if render_worker != "off":
             if sensor_cfg is None:
                 raise ValueError("a render worker rebuilds the camera from sensor_cfg: pass it")

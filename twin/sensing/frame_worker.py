@@ -11,7 +11,8 @@ cycle (waiting there if the worker is behind).  The worker runs the same
 :class:`~twin.sensing.camera_sensor.CameraSensor` code on the same inputs, so every
 measurement is the same to the bit as in the loop (a test compares whole runs).
 
-Two kinds, one protocol (``benchmarks/bench_camera.py`` measures both in the loop):
+Two kinds, one protocol (``benchmarks/bench_camera.py`` measures both in the loop; the
+thread was the faster, so ``sensor.render_worker = "auto"`` takes it):
 
 ``"process"``
     a fresh interpreter started on this module (not a ``multiprocessing`` child, which
