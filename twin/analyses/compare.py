@@ -15,9 +15,9 @@ circle the other way round (``--one-direction`` leaves that out, and H with it),
 path panel shows the radial deviation in um on a polar ring scale instead of a magnified
 path.  Every table has the contour error (the distance from the path, normal to it).
 
-The runs (each set-up, and each circle the other way round) go in parallel over
-``--workers`` processes (:class:`~twin.analyses.engine.Pool`, default: the cores this
-process may use), the rendered ones first so the cheap ones fill in at the end; the table
+The runs (each set-up, and each circle the other way round) go in parallel over the task
+engine (:class:`~twin.analyses.engine.Pool`: ``--workers`` local processes, default the
+cores this process may use, or a Dask cluster with ``--scheduler``), the rendered ones first so the cheap ones fill in at the end; the table
 is in the order asked for and every number is the one a serial run gives (each run is one
 deterministic simulation, wherever it runs).
 """
@@ -82,20 +82,20 @@ def _simulate(task):
     return i, label, simulate(sc, progress=task[3] if len(task) > 3 else None)
 
 
-def _run_all(tasks, progress=None, workers: int = 1, done=None) -> list:
+def _run_all(tasks, progress=None, pool=None, done=None) -> list:
     """The RunResult of every ``(label, scenario)`` in ``tasks``, in their order: here one after
-    another, or over ``workers`` processes, the rendered runs first (the long ones)."""
-    if workers <= 1 or len(tasks) <= 1:
+    another, or on ``pool`` (a :class:`~twin.analyses.engine.Pool`), the rendered runs first
+    (the long ones: the engine starts them in the order handed over)."""
+    if pool is None or (not pool.remote and (pool.workers <= 1 or len(tasks) <= 1)):
         results = []
         for i, (label, sc) in enumerate(tasks):
             results.append(_simulate((i, label, sc, progress(label, i, len(tasks)) if progress else None))[2])
             if done:
                 done(label)
         return results
-    from .engine import Pool  # noqa: PLC0415
     order = sorted(range(len(tasks)), key=lambda i: tasks[i][1].sensor.kind != "camera")
     results = [None] * len(tasks)
-    with Pool(workers) as pool:
+    with pool:
         for i, label, r in pool.map_unordered(_simulate, [(i, *tasks[i]) for i in order]):
             results[i] = r
             if done:
@@ -104,7 +104,7 @@ def _run_all(tasks, progress=None, workers: int = 1, done=None) -> list:
 
 
 def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None, both_directions: bool = False, workers: int = 1,
-            done=None):
+            done=None, pool=None):
     """Run every set-up; returns a list of (name, RunResult, metrics).
 
     On a circle each metrics dict gains ``"circle"``: G (and, with ``both_directions``,
@@ -116,9 +116,11 @@ def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None, both_directions: 
     progress : callable, optional
         ``progress(label, i, n) -> cycle callback`` for a serial run (one bar per run).
     workers : int
-        Processes to run on; 1: one run after another here.
+        Local worker processes to run on; 1: one run after another here.
     done : callable, optional
         ``done(label)`` as each run finishes (a parallel run's progress).
+    pool : twin.analyses.engine.Pool, optional
+        The engine to run on instead (a Dask cluster, ``--scheduler``).
     """
     from ..sim.metrics import compute_metrics  # noqa: PLC0415
     from .circular.evaluation import reverse_direction  # noqa: PLC0415
@@ -127,7 +129,10 @@ def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None, both_directions: 
     reverse = {name: sc.replace(trajectory={"direction": reverse_direction(sc.trajectory.direction)})
                for name, sc in runs} if circle and both_directions else {}
     back_runs = [(f"{name} ({reverse[name].trajectory.direction})", reverse[name]) for name, _ in runs if name in reverse]
-    results = _run_all(runs + back_runs, progress, workers, done)
+    if pool is None and workers > 1:
+        from .engine import Pool  # noqa: PLC0415
+        pool = Pool(workers)
+    results = _run_all(runs + back_runs, progress, pool, done)
     backs = dict(zip([name for name, _ in runs if name in reverse], results[len(runs):]))
     out = []
     for (name, _), r in zip(runs, results):
@@ -292,8 +297,8 @@ def add_arguments(q, scenario_args) -> None:
     q.add_argument("--rerun", metavar="FILE.rrd", help="also write a recording with every tool path")
     q.add_argument("--one-direction", action="store_true",
                    help="on a circle, run each set-up in the scenario's direction only (no H, G of that direction)")
-    q.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="processes to run the set-ups on (default: the cores available; 1: one after another)")
+    from .engine import add_engine_arguments  # noqa: PLC0415
+    add_engine_arguments(q, workers_default=None)
 
 
 def main_run(rows):
@@ -313,15 +318,6 @@ def write_setup_scenarios(rows, out: Path, command: str) -> None:
         write_scenario(folder, r.scenario, f"{command}  (set-up {name})")
 
 
-def _workers(asked: int | None) -> int:
-    if asked is not None and asked < 1:
-        raise UsageError(f"--workers {asked}: give at least 1 (1 runs the set-ups one after another)")
-    if asked is None:
-        from ..sensing.frame_worker import usable_cores  # noqa: PLC0415
-        asked = usable_cores()
-    return asked
-
-
 def run_command(args) -> int:
     from ..sim.provenance import command_of, default_output_dir, note_replaced, write_provenance  # noqa: PLC0415
     s = load_scenario(args.scenario, args.set)
@@ -331,16 +327,18 @@ def run_command(args) -> int:
     check_writable(out, "--out")
     check_writable(args.rerun, "--rerun", is_dir=False)
     note_replaced(out, s)
-    workers = _workers(args.workers)
+    from .engine import pool_from_args  # noqa: PLC0415
+    from ..sensing.frame_worker import usable_cores  # noqa: PLC0415
+    pool = pool_from_args(args, default_workers=usable_cores())       # a bad --workers / --scheduler: exit 2
 
     def progress(name, i, n):
         return cycle_progress(f"[{i + 1}/{n}] {name}", s.n_cycles)
 
-    if workers > 1:
+    if pool.remote or pool.workers > 1:
         n_runs = len(setups) * (2 if s.trajectory.kind == "circle" and not args.one_direction else 1)
-        bar = progress_bar(n_runs, f"{n_runs} runs on {workers} processes", "run")
-        rows = compare(s, setups, both_directions=not args.one_direction, workers=min(workers, n_runs),
-                       done=lambda label: bar.update(1))
+        pool.connect()                                                 # a wrong address fails before any run
+        bar = progress_bar(n_runs, f"{n_runs} runs on {pool.describe(n_runs)}", "run")
+        rows = compare(s, setups, both_directions=not args.one_direction, pool=pool, done=lambda label: bar.update(1))
         bar.close()
     else:
         rows = compare(s, setups, progress, both_directions=not args.one_direction)
