@@ -139,6 +139,8 @@ class CameraSensor(Sensor):
         At most this many kept frames (the oldest are dropped).
     record_scale : int
         Downsampling of the kept frames.
+    faults : twin.sensing.faults.SensorFaults, optional
+        Vision faults, applied by :meth:`Sensor.poll` as for every sensor.
     render_worker : {"auto", "process", "thread", "off"}
         Measure the frames beside the loop in a :class:`FrameWorker` thread or process
         (``auto``: a thread, when the machine has two cores and the measurements a
@@ -157,8 +159,8 @@ class CameraSensor(Sensor):
     def __init__(self, schedule: MeasurementSchedule, display: LCDDisplay, camera: TableCamera,
                  detector: TargetDetector, calibration: Calibration, control_period_s: float,
                  trajectory=None, record_every: int = 5, record_max: int = 400, record_scale: int = 4,
-                 render_worker: str = "off", sensor_cfg=None, method: str = "moments"):
-        super().__init__(schedule)
+                 render_worker: str = "off", sensor_cfg=None, method: str = "moments", faults=None):
+        super().__init__(schedule, faults)
         if render_worker not in RENDER_WORKERS:
             raise ValueError(f"render_worker {render_worker!r}: allowed {', '.join(RENDER_WORKERS)}")
         self.display = display
@@ -179,7 +181,7 @@ class CameraSensor(Sensor):
         self._tool = mujoco.mj_name2id(camera.model, mujoco.mjtObj.mjOBJ_SITE, "tool")
         self._vel = np.zeros(6)
         self._px_per_m = np.linalg.inv(np.asarray(calibration.a_m_per_px, dtype=float))
-        self._in_flight: deque = deque()      # (capture cycle, truth) of frames at the worker
+        self._in_flight: deque = deque()      # (capture cycle, truth, encoders) of frames at the worker
         self._job_data = None                 # a worker's own MjData for the poses it is sent
         self.wait_s = 0.0
         self.worker = None
@@ -198,11 +200,11 @@ class CameraSensor(Sensor):
 
     @classmethod
     def from_scenario(cls, s, schedule: MeasurementSchedule, trajectory, plant,
-                      rng: np.random.Generator) -> "CameraSensor":
+                      rng: np.random.Generator, faults=None) -> "CameraSensor":
         """Build on a :class:`~twin.machine.table.XYTable` from the scenario's ``[sensor]`` keys."""
         display, camera, detector, cal = build_camera_parts(plant.model, s.sensor, rng)
         return cls(schedule, display, camera, detector, cal, s.control_period_s, trajectory,
-                   render_worker=s.sensor.render_worker, sensor_cfg=s.sensor)
+                   render_worker=s.sensor.render_worker, sensor_cfg=s.sensor, faults=faults)
 
     def reset(self) -> None:
         super().reset()
@@ -234,7 +236,7 @@ class CameraSensor(Sensor):
         s = self.schedule
         if s.is_capture(k):
             self.worker.submit(self._job(k, plant, reference_m))
-            self._in_flight.append((k, plant.true_position_m()))
+            self._in_flight.append((k, plant.true_position_m(), plant.encoder_position_m()))
         # every frame captured by k - delay is due now; the others as they come
         due = k - s.delay_cycles
         while self._in_flight and (self._in_flight[0][0] <= due or self.worker.has_result()):
@@ -251,12 +253,12 @@ class CameraSensor(Sensor):
         return k, shown, data.qpos.copy(), velocity, estimate
 
     def _take_result(self) -> None:
-        c, truth = self._in_flight.popleft()
+        c, truth, encoder = self._in_flight.popleft()
         k, pos, ok, small, det, shown, error = self.worker.result()
         self.wait_s = self.worker.wait_s
         self.last_shown_m, self.last_error_m = shown, error
         self._keep(c, small, det)
-        self._add_frame(c, pos, ok, truth)
+        self._add_frame(c, pos, ok, truth, encoder)
 
     def measure_job(self, job: tuple) -> tuple:
         """The worker's side of :meth:`_job`: film the pose on its own data, measure, and

@@ -40,7 +40,7 @@ METRIC_COLUMNS = [
     "encoder_believed_rms_error_um", "rms_true_minus_encoder_um", "max_abs_voltage_v",
     "vision_frames", "vision_lost_frames", "vision_measurements", "vision_rms_measurement_error_um",
     "vision_max_measurement_error_um", "vision_delay_ms", "vision_interval_cycles",
-    "worst_coupling_violation_um", "duration_s", "aliasing",
+    "worst_coupling_violation_um", "duration_s", "aliasing", "stop_reason",
 ]
 
 
@@ -53,8 +53,9 @@ def metrics_row(s) -> dict:
     v = m.get("vision") or {}
     row = {k: m.get(k) for k in METRIC_COLUMNS if k in m}
     row["status"] = m.get("status", "ok")        # "ok" / "safe-stop" / "interrupted" once runs report it
-    row["rms_axis_error_x_um"] = m["rms_axis_error_um"]["x"]
-    row["rms_axis_error_y_um"] = m["rms_axis_error_um"]["y"]
+    axis = m["rms_axis_error_um"] or {}          # null for a run stopped safely
+    row["rms_axis_error_x_um"] = axis.get("x")
+    row["rms_axis_error_y_um"] = axis.get("y")
     for k in ("frames", "lost_frames", "measurements", "rms_measurement_error_um", "max_measurement_error_um",
               "delay_ms", "interval_cycles"):
         row[f"vision_{k}"] = v.get(k, "")
