@@ -185,8 +185,12 @@ class CameraSensor(Sensor):
         self._job_data = None                 # a worker's own MjData for the poses it is sent
         self.wait_s = 0.0
         self.worker = None
+        # the soonest a measurement may be released after its first frame: its delay, less
+        # what a delay jitter can take off (a frame beside the loop must be in by then)
+        jitter = self.faults.delay_jitter_s / self.dt if self.faults is not None else 0.0
+        self._lead_cycles = max(0, schedule.delay_cycles - math.ceil(jitter - 1e-9))
         if render_worker == "auto":
-            render_worker = "thread" if usable_cores() >= 2 and schedule.delay_cycles > 0 else "off"
+            render_worker = "thread" if usable_cores() >= 2 and self._lead_cycles > 0 else "off"
         if render_worker != "off":
             if sensor_cfg is None:
                 raise ValueError("a render worker rebuilds the camera from sensor_cfg: pass it")
@@ -237,8 +241,9 @@ class CameraSensor(Sensor):
         if s.is_capture(k):
             self.worker.submit(self._job(k, plant, reference_m))
             self._in_flight.append((k, plant.true_position_m(), plant.encoder_position_m()))
-        # every frame captured by k - delay is due now; the others as they come
-        due = k - s.delay_cycles
+        # every frame captured by k - lead is due now (its measurement may be released at k);
+        # the others as they come
+        due = k - self._lead_cycles
         while self._in_flight and (self._in_flight[0][0] <= due or self.worker.has_result()):
             self._take_result()
         return s.release(k)
