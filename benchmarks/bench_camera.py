@@ -2,12 +2,16 @@
 
 Everything is measured in this run on this machine:
 
-- per measurement: draw the target (dirty rect) + upload the texture + render + image
-  formation (noise, quantisation) + detect, against a bare ``Renderer.render()`` of the
-  same scene at the same size (``update_scene`` + ``render``, nothing else);
-- the real-time factor of a 10 s run of the default sine with ``sensor.kind = "camera"``
-  at 10 Hz vision (``interval_cycles = 50``), and of the same run on the encoder for
-  scale.
+- per measurement (:func:`measure_frame`): draw the target (dirty rect) + upload the changed
+  texture rectangle + render + image formation (noise, quantisation) + detect, against a
+  bare ``Renderer.render()`` of the full frame (``update_scene`` + ``render``, nothing
+  else), the two interleaved; at the full frame and with a region of interest;
+- the real-time factor of a 10 s run of the default sine on the rendered camera, 100 ms
+  delay, Smith predictor, at 10 Hz (``interval_cycles = 50``) and 30 Hz (17), each with
+  frames measured in the loop or beside it (a :class:`~twin.sensing.frame_worker.FrameWorker`
+  process, or a thread: the question "thread or process" answered in the loop itself),
+  full frame or region of interest (:func:`measure_loop`), with the time the loop waited
+  for the worker; the metrics of the loop and the worker runs must be the same to the bit.
 
 Run ``python -m benchmarks.bench_camera`` (or ``make bench``).
 """
@@ -19,82 +23,153 @@ import time
 import mujoco
 import numpy as np
 
+from twin.scenario import load_scenario
 from twin.sim.assembly import assemble
 from twin.sim.loop import simulate
-from twin.scenario import load_scenario
+from twin.sim.metrics import compute_metrics
 
-__all__ = ["measure_frame", "measure_loop", "main"]
+__all__ = ["ROI_PX", "WORKERS", "measure_frame", "measure_loop", "main"]
+
+#: the region of interest the benchmark reads out (the target needs 184 px at 640 x 480)
+ROI_PX = 192
+CAMERA = ['sensor.kind="camera"', "sensor.delay_ms=100", 'controller.kind="smith"']
+#: where the frames are measured, as sensor.render_worker says; the figures use auto's kind
+WORKERS = ("off", "process", "thread")
+BESIDE = "thread"
 
 
-def measure_frame(width: int = 640, height: int = 480, n: int = 40) -> dict:
-    """Median per-measurement cost (ms) of each stage and of a bare render, same renderer."""
+def _camera_parts(width=640, height=480, roi_px=0):
     s = load_scenario("default", ['sensor.kind="camera"', f"sensor.camera_width_px={width}",
-                                  f"sensor.camera_height_px={height}"])
-    parts = assemble(s)
+                                  f"sensor.camera_height_px={height}", f"sensor.roi_px={roi_px}",
+                                  'sensor.render_worker="off"'])
+    return s, assemble(s)
+
+
+def measure_frame(width: int = 640, height: int = 480, n: int = 40, roi_px: int = 0) -> dict:
+    """Median per-measurement cost (ms) of each stage, and of a bare full-frame render.
+
+    ``total`` is the measurement as the sensor makes it (draw, upload, capture with the
+    noise drawn beside the render, detect); ``render`` and ``image`` are the capture's two
+    parts timed one after the other, for the breakdown.
+    """
+    _, parts = _camera_parts(width, height, roi_px)
     sensor, plant = parts.sensor, parts.plant
     plant.reset([0.0, 0.0])
     data = plant.data
     cam, lcd, det = sensor.camera, sensor.display, sensor.detector
-    stages = {k: [] for k in ("draw", "upload", "render", "image", "detect", "total", "bare_render")}
+    stages = {k: [] for k in ("draw", "upload", "capture", "detect", "total", "render", "image", "bare_render")}
     for i in range(n):
         target = np.array([1e-3 * np.sin(0.1 * i), 0.5e-3 * np.cos(0.1 * i)])
+        # the stages of CameraSensor.measure_shown, one by one (the tool at the origin)
         t0 = time.perf_counter()
         lcd.show(target)
+        window = cam.window_at(cam.principal_px + sensor._px_per_m @ target)
         t1 = time.perf_counter()
-        lcd.sync(cam.context)
+        lcd.sync(cam.context_for(window))
         t2 = time.perf_counter()
         mujoco.mj_camlight(plant.model, data)
-        grey = cam._grey(data)
+        frame = cam.capture(data, None, window)
         t3 = time.perf_counter()
-        frame = cam.expose(grey.astype(np.float32))
-        t4 = time.perf_counter()
         d = det.detect(frame)
-        t5 = time.perf_counter()
+        t4 = time.perf_counter()
         assert d.valid, d.reason
+        # the capture's parts, one after the other
+        r0 = time.perf_counter()
+        raw = cam._raw(data, None, window)
+        r1 = time.perf_counter()
+        cam._expose(raw, cam._draw_noise(cam._next_seed(), raw.shape))
+        r2 = time.perf_counter()
         # the baseline, interleaved so both see the same machine load
         b0 = time.perf_counter()
         cam.renderer.update_scene(data, camera=cam.cam_id)
         cam.renderer.render()
         b1 = time.perf_counter()
-        for k, v in zip(stages, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t5 - t0, b1 - b0)):
+        for k, v in zip(stages, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t4 - t0, r1 - r0, r2 - r1, b1 - b0)):
             stages[k].append(v * 1e3)
+    uploads = lcd.uploads
     sensor.close()
     out = {k: float(np.median(v)) for k, v in stages.items()}
     out["ratio_to_bare_render"] = out["total"] / out["bare_render"]
-    out["size"] = f"{width}x{height}"
+    out["size"] = f"{width}x{height}" + (f" roi {roi_px}" if roi_px else "")
+    out["uploads"] = uploads
     return out
 
 
-def measure_loop(duration_s: float = 10.0, interval_cycles: int = 50) -> dict:
-    """Real-time factor of the camera-in-the-loop default sine, and of the encoder run."""
-    out = {}
-    for label, ov in (("camera", ['sensor.kind="camera"', f"sensor.interval_cycles={interval_cycles}"]),
-                      ("encoder", [])):
-        s = load_scenario("default", ov + [f"run.duration_s={duration_s}"])
-        t0 = time.perf_counter()
-        parts = assemble(s)            # includes the (cached) calibration
-        t_build = time.perf_counter() - t0
-        r = simulate(s, parts=parts)
-        out[label] = {"wall_s": r.wall_time_s, "build_s": t_build, "real_time_factor": duration_s / r.wall_time_s,
-                      "frames": r.sensor_stats.get("frames", 0)}
-        if label == "camera":
-            parts.sensor.close()
-    return out
+def _loop_case(interval: int, roi_px: int, worker: str, duration_s: float) -> tuple[dict, np.ndarray, dict]:
+    s = load_scenario("default", CAMERA + [f"sensor.interval_cycles={interval}", f"sensor.roi_px={roi_px}",
+                                           f'sensor.render_worker="{worker}"', f"run.duration_s={duration_s}"])
+    t0 = time.perf_counter()
+    parts = assemble(s)
+    parts.sensor.reset()                 # a worker's start (the first time: a new process) is set-up
+    t1 = time.perf_counter()
+    r = simulate(s, parts=parts)         # timed from outside: the frames still in flight at the end count
+    t2 = time.perf_counter()
+    m = compute_metrics(r)
+    row = {"interval_cycles": interval, "roi_px": roi_px, "worker": worker,
+           "wall_s": t2 - t1, "setup_s": t1 - t0, "real_time_factor": duration_s / (t2 - t1),
+           "waited_s": parts.sensor.wait_s, "frames": r.sensor_stats["frames"],
+           "lost_frames": r.sensor_stats["lost_frames"], "rms_um": m["rms_planar_error_um"],
+           "vision_rms_um": m["vision"]["rms_measurement_error_um"]}
+    parts.sensor.close()
+    m = {k: v for k, v in m.items() if k not in ("wall_time_s", "real_time_factor")}
+    return row, r.measurements, m
 
 
-def main() -> None:
-    """Print the benchmark tables."""
-    print("camera measurement cost (median ms per frame; ratio against a bare Renderer.render())")
-    rows = [measure_frame(w, h) for w, h in ((320, 240), (640, 480))]
-    keys = ("size", "draw", "upload", "render", "image", "detect", "total", "bare_render", "ratio_to_bare_render")
-    print("  ".join(f"{k:>10}" for k in keys))
+def measure_loop(duration_s: float = 10.0, repeats: int = 2) -> dict:
+    """Real-time factors of the camera-in-the-loop runs, best of ``repeats`` (interleaved)."""
+    cases = [(iv, roi, w) for iv in (50, 17) for roi in (0, ROI_PX) for w in WORKERS]
+    best: dict = {}
+    identical = {}
+    for _ in range(repeats):
+        for iv, roi, w in cases:
+            row, meas, metrics = _loop_case(iv, roi, w, duration_s)
+            key = (iv, roi, w)
+            if key not in best or row["wall_s"] < best[key][0]["wall_s"]:
+                best[key] = (row, meas, metrics)
+    for iv, roi, w in cases:
+        if w != "off":
+            a, b = best[(iv, roi, "off")], best[(iv, roi, w)]
+            identical[f"{500 // iv}Hz/roi{roi}/{w}"] = bool(np.array_equal(a[1], b[1], equal_nan=True) and a[2] == b[2])
+    return {"rows": [best[k][0] for k in cases], "serial_parallel_identical": identical}
+
+
+def main() -> dict:
+    """Print the benchmark tables; returns the figures for ``results/bench.json``."""
+    print("camera measurement cost (median ms per frame; ratio against a bare full-frame Renderer.render(); "
+          "render + image = the capture's parts one after the other)")
+    rows = [measure_frame(320, 240), measure_frame(640, 480), measure_frame(640, 480, roi_px=ROI_PX)]
+    keys = ("size", "draw", "upload", "capture", "detect", "total", "bare_render", "ratio_to_bare_render",
+            "render", "image")
+    print("  ".join(f"{k:>13}" for k in keys))
     for r in rows:
-        print("  ".join(f"{r[k]:>10}" if isinstance(r[k], str) else f"{r[k]:>10.2f}" for k in keys))
+        print("  ".join(f"{r[k]:>13}" if isinstance(r[k], str) else f"{r[k]:>13.2f}" for k in keys))
     lp = measure_loop()
-    print("\n10 s default sine, 10 Hz vision (interval 50 cycles) vs encoder:")
-    for k, v in lp.items():
-        print(f"  {k:8s} wall {v['wall_s']:.2f} s (+ build {v['build_s']:.2f} s), frames {v['frames']}, "
-              f"real-time factor {v['real_time_factor']:.2f}x")
+    print("\n10 s default sine on the camera, 100 ms delay, Smith predictor (wall from outside simulate(), "
+          "best of 2):")
+    print(f"  {'vision':>7s}{'readout':>10s}{'frames measured':>17s}{'wall s':>8s}{'RTF':>7s}{'waited s':>10s}"
+          f"{'frames':>8s}{'lost':>6s}{'RMS um':>8s}")
+    for r in lp["rows"]:
+        print(f"  {500 / r['interval_cycles']:5.0f}Hz{('roi ' + str(r['roi_px'])) if r['roi_px'] else 'full':>10s}"
+              f"{'in the loop' if r['worker'] == 'off' else 'beside, ' + r['worker']:>17s}{r['wall_s']:8.2f}"
+              f"{r['real_time_factor']:7.2f}"
+              f"{r['waited_s']:10.2f}{r['frames']:8d}{r['lost_frames']:6d}{r['rms_um']:8.2f}")
+    same = lp["serial_parallel_identical"]
+    print(f"  loop and worker runs give the same metrics and measurements to the bit: "
+          f"{'yes' if all(same.values()) else 'NO: ' + str(same)}")
+    by = {(r["interval_cycles"], r["roi_px"], r["worker"]): r for r in lp["rows"]}
+    return {
+        "measurement": {r["size"]: r for r in rows},
+        "measurement_over_bare_render": rows[1]["ratio_to_bare_render"],
+        "roi_measurement_over_bare_full_render": rows[2]["ratio_to_bare_render"],
+        "camera_loop": lp["rows"],
+        "camera_loop_rtf_10hz": by[(50, ROI_PX, BESIDE)]["real_time_factor"],
+        "camera_loop_rtf_30hz": by[(17, ROI_PX, BESIDE)]["real_time_factor"],
+        "camera_loop_rtf_10hz_full_frame": by[(50, 0, BESIDE)]["real_time_factor"],
+        "camera_loop_rtf_30hz_full_frame": by[(17, 0, BESIDE)]["real_time_factor"],
+        "camera_loop_rtf_config": (f"default sine 10 s, camera 640x480, 100 ms delay, Smith predictor, "
+                                   f"roi_px={ROI_PX}, render_worker={BESIDE}"),
+        "serial_parallel_identical": same,
+    }
 
 
 if __name__ == "__main__":  # pragma: no cover

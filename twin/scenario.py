@@ -155,6 +155,12 @@ class SensorConfig:
     display_refresh_hz: float = _f(60.0, 1.0, 1000.0, "LCD refresh rate")
     target: str = _c("disc", ("disc", "ring", "cross"), "target shape drawn on the LCD")
     target_radius_px: float = _f(6.0, 1.0, 60.0, "target radius in LCD pixels")
+    roi_px: int = _f(0, 0, 1280, "region of interest: side of the window read out around the expected target, "
+                     "camera pixels (0: the full frame)")
+    render_worker: str = _c("auto", ("auto", "process", "thread", "off"),
+                            "where camera frames are rendered and measured: beside the loop in a thread or a "
+                            "process (auto: a thread, with 2+ cores and a delay), or in the loop (off); the same "
+                            "numbers every way")
     # vision faults (camera and emulated alike; the encoder path has none)
     drop_probability: float = _f(0.0, 0.0, 1.0, "probability that a measurement is lost on its way (never released)")
     delay_jitter_ms: float = _f(0.0, 0.0, 5000.0, "each measurement's delay varies uniformly within +- this "

@@ -89,30 +89,38 @@ class Sensor:
         s = self.schedule
         if s.is_capture(k):
             pos, ok = self.read_frame(k, plant, reference_m)
-            if self.faults is not None and self.faults.in_blackout(k):
-                pos, ok = np.full(2, np.nan), False       # the frame was taken; the target was not seen
-            self.frames += 1
-            self.lost_frames += not ok
-            self._frames.append((pos, ok, plant.true_position_m(), plant.encoder_position_m()))
-            if s.closes_measurement(k):
-                if len(self._frames) == 1:  # the common case, without numpy reductions
-                    pos, ok, truth, enc = self._frames[0]
-                    good = [pos] if ok else []
-                else:
-                    good = [f[0] for f in self._frames if f[1]]
-                    truth = np.mean([f[2] for f in self._frames], axis=0)
-                    enc = np.mean([f[3] for f in self._frames], axis=0)
-                    pos = np.mean(good, axis=0) if good else None
-                if not good:
-                    pos = np.full(2, np.nan)
-                    self.lost += 1
-                if self.faults is not None and self.faults.per_measurement:
-                    self._submit_with_faults(k, pos, bool(good), truth, enc)
-                else:
-                    s.submit(k, pos, bool(good), encoder_m=enc)
-                    self.log.append((s.stamp_cycle(k), k + s.delay_cycles, *pos, *truth, bool(good)))
-                self._frames.clear()
+            self._add_frame(k, pos, ok, plant.true_position_m(), plant.encoder_position_m())
         return s.release(k)
+
+    def _add_frame(self, k: int, pos, ok: bool, truth, encoder) -> None:
+        """Count the frame captured at cycle k (truth, encoder: the tool and the encoders
+        then) and submit the measurement it closes.  A sensor that measures its frames
+        elsewhere calls it once per frame, in capture order, before the measurement's
+        release cycle."""
+        s = self.schedule
+        if self.faults is not None and self.faults.in_blackout(k):
+            pos, ok = np.full(2, np.nan), False       # the frame was taken; the target was not seen
+        self.frames += 1
+        self.lost_frames += not ok
+        self._frames.append((pos, ok, truth, encoder))
+        if s.closes_measurement(k):
+            if len(self._frames) == 1:  # the common case, without numpy reductions
+                pos, ok, truth, enc = self._frames[0]
+                good = [pos] if ok else []
+            else:
+                good = [f[0] for f in self._frames if f[1]]
+                truth = np.mean([f[2] for f in self._frames], axis=0)
+                enc = np.mean([f[3] for f in self._frames], axis=0)
+                pos = np.mean(good, axis=0) if good else None
+            if not good:
+                pos = np.full(2, np.nan)
+                self.lost += 1
+            if self.faults is not None and self.faults.per_measurement:
+                self._submit_with_faults(k, pos, bool(good), truth, enc)
+            else:
+                s.submit(k, pos, bool(good), encoder_m=enc)
+                self.log.append((s.stamp_cycle(k), k + s.delay_cycles, *pos, *truth, bool(good)))
+            self._frames.clear()
 
     def _submit_with_faults(self, k: int, pos: np.ndarray, valid: bool, truth: np.ndarray, enc: np.ndarray) -> None:
         fate = self.faults.fate()

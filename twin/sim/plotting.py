@@ -2,7 +2,7 @@
 
 Every panel has units on both axes and keeps its legend inside the figure.  A panel takes
 ``runs``, a list of :class:`Drawn` (label, result, metrics, colour), so ``twin run``'s plot
-(:func:`plot_run`) and ``twin compare``'s (:func:`twin.analyses.compare.plot_compare`)
+(:func:`plot_run`) and ``twin compare``'s (:func:`twin.analyses.compare_plot.plot_compare`)
 draw the same things the same way, and a new panel (e.g. a polar one for circles) is one
 more function beside these.
 """
