@@ -116,8 +116,8 @@ def test_non_finite_voltage_is_never_applied():
     parts = assemble(s)
     update = parts.controller.update
 
-    def poisoned(k, released):
-        u, y = update(k, released)
+    def poisoned(k, released, *encoder):
+        u, y = update(k, released, *encoder)
         return (np.full(2, np.nan), y) if k >= 200 else (u, y)
 
     parts.controller.update = poisoned
