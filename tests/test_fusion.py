@@ -177,3 +177,16 @@ def test_compare_names_the_new_setups():
     assert setup_overrides("fusion", s)["controller"]["kind"] == "fusion"
     over = setup_overrides("encoder-pi+compensation", s)
     assert over["sensor"]["kind"] == "encoder" and over["controller"]["compensation"]
+
+
+def test_the_fusion_gate_holds_outliers_out_and_innovation_gate_0_turns_it_off():
+    """Outliers of 200 um: the gate rejects them and the run tracks; with every gate off
+    (``controller.innovation_gate_um = 0``) the fusion takes them in (none rejected) and
+    its error is far larger, or the run is stopped safely."""
+    faults = ["controller.kind='fusion'", "run.duration_s=8", "run.warmup_s=2", "sensor.outlier_probability=0.2",
+              "sensor.outlier_um=200"]
+    on = compute_metrics(simulate(as_built(*faults)))
+    off = compute_metrics(simulate(as_built(*faults, "controller.innovation_gate_um=0")))
+    assert on["status"] == "ok" and on["fusion"]["rejected"] > 0
+    assert off["fusion"]["rejected"] == 0
+    assert off["status"] == "safe-stop" or off["rms_planar_error_um"] > 3 * on["rms_planar_error_um"]

@@ -211,7 +211,8 @@ class ControllerConfig:
     map_spacing_mm: float = _f(2.5, 0.1, 100.0, "fusion: knot spacing of the learned pitch and cross tables")
     drift_um_per_sqrt_s: float = _f(0.05, 0.0, 100.0, "fusion: random-walk intensity of the offset beyond its "
                                     "learned rate of drift (thermal)")
-    gate_sigma: float = _f(5.0, 1.0, 1e6, "fusion: innovation gate, standard deviations")
+    gate_sigma: float = _f(5.0, 1.0, 1e6, "fusion: innovation gate, standard deviations (off with "
+                           "innovation_gate_um = 0)")
     reversal_compensation: bool = field(default=True, metadata={
         "doc": "fusion / compensation: drive through the lost motion and switch the friction feedforward at each "
                "reversal of the a priori reference"})

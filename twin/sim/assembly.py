@@ -152,8 +152,9 @@ def build_fusion(s: Scenario, reference: np.ndarray):
     reversal = ReversalCompensation(plan, gain, tau, coulomb, delay,
                                     5e-6 if c.reversal_compensation else 0.05e-3, learning, c.reversal_compensation)
     pi = PILaw([c.kc * 1e3 * g for g in c.axis_gain_scale], c.ti_s, dt, limit_v=s.drive.voltage_limit_v)
+    gate = c.gate_sigma if c.innovation_gate_um > 0 else float("inf")   # innovation_gate_um = 0: every gate off
     controller = FusionController(pi, error_map, reversal, reference, dt, prior, vision_sigma_m(s),
-                                  c.drift_um_per_sqrt_s * 1e-6, c.gate_sigma, learn_from_vision=live,
+                                  c.drift_um_per_sqrt_s * 1e-6, gate, learn_from_vision=live,
                                   horizon_cycles=s.delay_cycles + 2 * s.interval)
     return controller, model
 
