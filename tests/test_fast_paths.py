@@ -90,3 +90,15 @@ def test_compare_in_parallel_gives_the_serial_table():
     for (_, a, ma), (_, b, mb) in zip(serial, parallel):
         assert np.array_equal(a.true_m, b.true_m) and np.array_equal(a.measurements, b.measurements)
         assert ma["rms_planar_error_um"] == mb["rms_planar_error_um"]
+
+
+def test_pi_takes_plain_lists_with_the_array_numbers():
+    """The fusion hands its errors and feedforward as Python lists (no array per cycle)."""
+    from twin.control.pi import PILaw
+    a, b = PILaw([1e4, 1.2e4], 0.05, 0.002, limit_v=2.0), PILaw([1e4, 1.2e4], 0.05, 0.002, limit_v=2.0)
+    rng = np.random.default_rng(3)
+    for _ in range(400):                  # through the limit and back: anti-windup on both paths
+        e, ff = rng.normal(0, 2e-4, 2), rng.normal(0, 0.5, 2)
+        np.testing.assert_array_equal(a.update(e, ff), b.update(e.tolist(), ff.tolist()))
+        assert a.limited == b.limited
+    np.testing.assert_array_equal(a.integral, b.integral)

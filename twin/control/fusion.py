@@ -190,9 +190,10 @@ class FusionController:
         self.play = Play(2)
         self.engaged = Play(2)          # the play operator with the widest play the filter allows
         n_hist = len(self.reference)
-        self._q_hist = np.full((n_hist, 2), np.nan)      # encoder reading of every cycle
-        self._d_hist = np.full((n_hist, 2), np.nan)      # play state of every cycle
-        self._u_hist = np.full((n_hist, 2), np.nan)      # variance of delta from not knowing it
+        # per cycle (None until reached), as Python lists: the hot loop writes them every cycle
+        self._q_hist: list = [None] * n_hist             # encoder reading of every cycle
+        self._d_hist: list = [None] * n_hist             # play state of every cycle
+        self._u_hist: list = [None] * n_hist             # variance of delta from not knowing it
         self.reset(np.zeros(2))
 
     # -- the controller interface ------------------------------------------------------
@@ -201,9 +202,10 @@ class FusionController:
         self.pi.reset()
         for f in self.filters:
             f.reset()
-        self._q_hist[:] = np.nan
-        self._d_hist[:] = np.nan
-        self._u_hist[:] = np.nan
+        n_hist = len(self._q_hist)
+        self._q_hist[:] = [None] * n_hist
+        self._d_hist[:] = [None] * n_hist
+        self._u_hist[:] = [None] * n_hist
         self._play_started = False
         self.lost_frames = 0
         self.rejected_frames = 0
@@ -256,7 +258,7 @@ class FusionController:
                 self.lost_frames += 1
                 continue
             c = int(m.capture_cycle)
-            if not 0 <= c < len(self._q_hist) or not np.isfinite(self._q_hist[c, 0]):
+            if not 0 <= c < len(self._q_hist) or self._q_hist[c] is None:
                 continue
             qc, dc, uc = self._q_hist[c], self._d_hist[c], self._u_hist[c]
             hs, nus, ss, rs = [], [], [], []

@@ -61,10 +61,15 @@ class PILaw:
         # plain Python floats per axis: on two-element arrays numpy's per-call overhead is
         # most of the cost of the whole control law (the loop hands a float64 array and 0.0:
         # tolist of it is the asarray(float) copy's numbers, without the copy)
-        errors = (error_m.tolist() if type(error_m) is np.ndarray and error_m.dtype == np.float64
-                  else np.asarray(error_m, dtype=float).tolist())
+        if type(error_m) is list:                      # the fusion's floats, as they are
+            errors = error_m
+        else:
+            errors = (error_m.tolist() if type(error_m) is np.ndarray and error_m.dtype == np.float64
+                      else np.asarray(error_m, dtype=float).tolist())
         if type(feedforward_v) is float:
             ffs = [feedforward_v] * self.n_axes
+        elif type(feedforward_v) is list:
+            ffs = feedforward_v
         else:
             ffs = ([float(feedforward_v)] * self.n_axes if np.isscalar(feedforward_v)
                    else np.asarray(feedforward_v, dtype=float).tolist())

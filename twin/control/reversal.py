@@ -195,6 +195,7 @@ class ReversalLearning:
                 self._window[lo:hi, i] = 0 if new > 0 else 1
                 self._tau[lo:hi, i] = np.arange(hi - lo)
                 self._ends[i][hi - 1] = (lo, 0 if new > 0 else 1)
+        self._window_rows, self._tau_rows = self._window.tolist(), self._tau.tolist()   # read every cycle
         self.profiles = np.zeros((n_axes, 2, self.length))     # V, [axis, direction, tau]
         self.passes = np.zeros((n_axes, 2), dtype=int)
         self.skipped = np.zeros(n_axes, dtype=int)
@@ -206,18 +207,19 @@ class ReversalLearning:
         self._error[:] = 0.0
 
     def correction_v(self, k: int, axis: int) -> float:
-        w = self._window[k, axis] if k < len(self._window) else -1
-        return float(self.profiles[axis, w, self._tau[k, axis]]) if w >= 0 else 0.0
+        w = self._window_rows[k][axis] if k < len(self._window_rows) else -1
+        return float(self.profiles[axis, w, self._tau_rows[k][axis]]) if w >= 0 else 0.0
 
     def record(self, k: int, error_m, trusted=None) -> None:
         """Error of cycle k; learns when a window ends, unless some cycle of it was not
         ``trusted`` (per axis: the pass ran on a compensation still being learned, and what
         went wrong then will not repeat)."""
-        if self.gain == 0.0 or k >= len(self._window):
+        if self.gain == 0.0 or k >= len(self._window_rows):
             return
+        window, taus = self._window_rows[k], self._tau_rows[k]
         for i in range(len(error_m)):
-            if self._window[k, i] >= 0:
-                tau = self._tau[k, i]
+            if window[i] >= 0:
+                tau = taus[i]
                 if tau == 0:
                     self._clean[i] = True
                 self._error[i, tau] = error_m[i]
