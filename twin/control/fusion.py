@@ -219,7 +219,7 @@ class FusionController:
         """(voltage, feedback estimate) for cycle k."""
         if encoder_m is None:
             raise ValueError("the fusion controller needs the encoder reading of every cycle")
-        q = [float(encoder_m[0]), float(encoder_m[1])]
+        q = encoder_m.tolist() if type(encoder_m) is np.ndarray else [float(v) for v in encoder_m]
         if not self._play_started:
             self.play.reset(q)
             self.engaged.reset(q)

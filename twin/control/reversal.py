@@ -85,15 +85,19 @@ class Play:
 
     def reset(self, position_m) -> None:
         self.z = [float(v) for v in position_m]          # carriage centred in the play
+        self._backlash, self._half = None, []
 
     def update(self, q_m, backlash_m) -> list[float]:
         """Play state of every axis after the encoder reads ``q_m`` (backlash per axis)."""
+        if backlash_m is not self._backlash:               # the halves, once per new list of plays
+            self._backlash = backlash_m
+            self._half = [0.5 * max(float(b), self.floor_m) for b in backlash_m]
         out = []
-        for i in range(self.n_axes):
-            half = 0.5 * max(float(backlash_m[i]), self.floor_m)
-            q, z = float(q_m[i]), self.z[i]
+        z_all = self.z
+        for i, half in enumerate(self._half):
+            q, z = float(q_m[i]), z_all[i]
             z = min(max(z, q - half), q + half)
-            self.z[i] = z
+            z_all[i] = z
             out.append((q - z) / half)
         return out
 
