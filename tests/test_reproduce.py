@@ -90,3 +90,70 @@ def test_cli_main_prints_ours_beside_published(tmp_path):
     assert cli_main(["6-9"], tmp_path, workers=2, duration_s=3.0, stream=buf) == 0
     out = buf.getvalue()
     assert "Table 6-9" in out and "Trends" in out
+
+
+# -- the hardware tables ------------------------------------------------------------------
+
+def test_hardware_rows_match_the_spec_file():
+    from pathlib import Path
+    spec = Path(__file__).resolve().parents[2] / "shared" / "spec" / "published_tables.csv"
+    if not spec.exists():
+        pytest.skip("spec folder not beside the checkout")
+    with open(spec) as fh:
+        theirs = sorted((r["table"], int(r["delay_ms"]), int(r["interval_cycles"]), r["method"], float(r["rms_um"]))
+                        for r in csv.DictReader(fh) if r["source"] == "hw")
+    ours = sorted((r["table"], r["delay_ms"], r["interval_cycles"], r["method"], r["published_um"])
+                  for r in published_rows(source="hw"))
+    assert ours == theirs and len(ours) == 99
+
+
+def test_hardware_tables_are_refused_where_they_do_not_exist():
+    with pytest.raises(UsageError, match="hardware tables"):
+        reproduce(["6-1"], out_dir=None, source="hw")
+    with pytest.raises(UsageError, match="--camera"):
+        reproduce(["5-1"], out_dir=None, camera=True)
+
+
+def test_the_camera_measures_only_cells_with_an_interval():
+    from twin.analyses.reproduce import case_scenario
+    assert case_scenario(100, 50, "interp2_m", 5.0, source="hw", camera=True).sensor.kind == "camera"
+    assert case_scenario(100, 0, "zoh", 5.0, source="hw", camera=True).sensor.kind == "emulated"
+    s = case_scenario(100, 50, "interp2_m", 5.0, source="hw")
+    assert (s.plant.kind, s.controller.model, s.controller.corrector_gain) == ("mujoco", "identified-linear", 1.0)
+
+
+def _hw_rows(values):
+    rows = _rows(values)
+    for r in rows:
+        r["source"], r["fit_set"] = "hw", "validation"
+    return rows
+
+
+def test_hardware_orderings_catch_a_broken_one():
+    good = {("6-3", 0, 50, "zoh"): 20.0, ("6-3", 0, 50, "foh"): 16.0, ("6-3", 0, 50, "soh"): 17.0,
+            ("6-3", 0, 50, "toh"): 15.0,
+            ("6-7", 100, 50, "zoh"): 58.0, ("6-7", 100, 50, "foh"): 74.0, ("6-7", 100, 50, "soh"): 70.0,
+            ("6-7", 100, 50, "toh"): 77.0,
+            ("6-15", 100, 50, "zoh"): 58.0, ("6-15", 100, 50, "interp2_m"): 24.0, ("6-15", 100, 50, "interp1_m"): 29.0}
+    names = ("extrapolation beats ZOH without delay (Table 6-3, 0 ms | 50)",
+             "extrapolation loses to ZOH under delay (Table 6-7)",
+             "interp2 + corrector is the best of Table 6-15 at 100 ms | 50")
+    trends = {n: ok for n, ok, _ in check_trends(_hw_rows(good), "hw")}
+    assert all(trends[n] for n in names)
+    for key, value, name in ((("6-3", 0, 50, "soh"), 21.0, names[0]), (("6-7", 100, 50, "foh"), 50.0, names[1]),
+                             (("6-15", 100, 50, "interp1_m"), 20.0, names[2])):
+        bad = dict(good)
+        bad[key] = value
+        assert not {n: ok for n, ok, _ in check_trends(_hw_rows(bad), "hw")}[name]
+
+
+def test_short_hardware_reproduction_marks_the_sets(tmp_path):
+    """Table 5-1 on the prototype, briefly: training cells marked, the CSV's source is hw, the
+    hardware's first ordering holds (error rises with delay)."""
+    res = reproduce(["5-1"], out_dir=tmp_path, workers=2, duration_s=6.0, progress=False, source="hw")
+    assert {r["fit_set"] for r in res.rows} == {"training"}
+    assert dict((n, ok) for n, ok, _ in res.trends)["error rises with delay (Table 5-1)"]
+    with open(tmp_path / "reproduce.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {r["source"] for r in rows} == {"hw"} and {r["fit_set"] for r in rows} == {"training"}
+    assert "training" in (tmp_path / "report.txt").read_text()

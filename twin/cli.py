@@ -25,7 +25,8 @@ __all__ = ["main", "build_parser", "COMMANDS"]
 #: command -> (module under twin.analyses, one-line help)
 COMMANDS = {
     "identify": ("identify", "ARX fit of the twin's drive against Eq. 5.1"),
-    "reproduce": ("reproduce", "the dissertation's simulation tables, ours beside theirs"),
+    "calibrate-twin": ("calibrate_twin", "fit the prototype's drive and vision to the hardware's training tables"),
+    "reproduce": ("reproduce", "the dissertation's tables (simulation, or hardware on the prototype), ours beside theirs"),
     "compare": ("compare", "one scenario under several controller set-ups"),
     "lubrication": ("lubrication", "App. F: open-loop swing and drift per lubrication state"),
     "bode": ("bode", "closed-loop frequency response by sine dwell, baseline vs direct sensing"),

@@ -8,11 +8,13 @@ friction that :class:`~twin.machine.table.XYTable` applies every control period.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["DriveParameters", "FrictionPreset", "FRICTION_PRESETS", "friction_multiplier", "friction_varies"]
+__all__ = ["DriveParameters", "FrictionPreset", "FRICTION_PRESETS", "friction_multiplier", "friction_varies",
+           "ActuationDelay"]
 
 
 @dataclass(frozen=True)
@@ -94,3 +96,52 @@ def friction_multiplier(machine, velocity_m_s, screw_m):
 def friction_varies(machine) -> bool:
     """True when the screw/nut friction depends on velocity or position (see above)."""
     return machine.stiction_ratio != 1.0 or machine.friction_ripple_pct != 0.0
+
+
+class ActuationDelay:
+    """The drive's latency L: the voltage output at control cycle k reaches the motor at kT + L.
+
+    With L = q T + s (0 <= s < T), the motor sees u(k-q-1) until kT + s and u(k-q) after
+    it.  :meth:`segments` splits one control period of ``n_substeps`` physics steps into
+    runs of one voltage; the physics step that holds the switch carries the time average of
+    the two, so the applied voltage integrates over every physics step exactly as the
+    delayed signal does, and the effect of L is continuous in L (a fit can vary it).
+
+    Examples
+    --------
+    >>> d = ActuationDelay(delay_s=0.003, period_s=0.002, n_substeps=4)   # 1.5 cycles
+    >>> d.segments([1.0, 0.0])
+    [(2, [0.0, 0.0]), (2, [0.0, 0.0])]
+    >>> d.segments([2.0, 0.0])
+    [(2, [0.0, 0.0]), (2, [1.0, 0.0])]
+    >>> d.segments([2.0, 0.0])
+    [(2, [1.0, 0.0]), (2, [2.0, 0.0])]
+    """
+
+    def __init__(self, delay_s: float, period_s: float, n_substeps: int):
+        substeps = round(float(delay_s) / (period_s / n_substeps), 9)   # the latency in physics steps
+        self.cycles = int(substeps // n_substeps)                       # q
+        rest = substeps - self.cycles * n_substeps
+        self.n_old = int(rest)                                          # whole steps still on u(k-q-1)
+        self.mix = rest - self.n_old                                    # share of the switching step
+        self.n_substeps = int(n_substeps)
+        self.reset()
+
+    def reset(self) -> None:
+        """At rest: the motor has seen zero volts for as long as the latency reaches back."""
+        self._history = deque([[0.0, 0.0]] * (self.cycles + 2), maxlen=self.cycles + 2)
+
+    def segments(self, voltage_v) -> list[tuple[int, list]]:
+        """(physics steps, voltage per axis) for this control period, given this cycle's output."""
+        self._history.append([float(v) for v in voltage_v])
+        old, new = self._history[0], self._history[1]
+        out = []
+        if self.n_old:
+            out.append((self.n_old, old))
+        n_new = self.n_substeps - self.n_old
+        if self.mix > 0:
+            out.append((1, [self.mix * a + (1.0 - self.mix) * b for a, b in zip(old, new)]))
+            n_new -= 1
+        if n_new:
+            out.append((n_new, new))
+        return out

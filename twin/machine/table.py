@@ -27,7 +27,7 @@ import numpy as np
 
 from ..scenario import MachineConfig
 from .as_built import bow_polycoef, lead_polycoef, local_lead_polycoef, periodic_lead_error_m, y_guideway_axis
-from .drive import FRICTION_PRESETS, DriveParameters, friction_multiplier, friction_varies
+from .drive import FRICTION_PRESETS, ActuationDelay, DriveParameters, friction_multiplier, friction_varies
 
 __all__ = ["XYTable", "MODEL_PATH", "AXES"]
 
@@ -108,6 +108,8 @@ class XYTable:
         self._rotor_dofs = [self._dof[f"{a}_rotor"] for a in AXES]
         self._rotor_v = _strided_view(d.qvel, np.array(self._rotor_dofs))
         self._friction_varies = friction_varies(self.machine)
+        self._delay = (ActuationDelay(self.machine.actuation_delay_ms * 1e-3, control_period_s, self.n_substeps)
+                       if self.machine.actuation_delay_ms > 0 else None)
         self._apply_drive()
         self._apply_geometry()
         self.set_friction(self.machine.friction)
@@ -168,7 +170,11 @@ class XYTable:
         """Change the lubrication state (App. F) now; the model stays as compiled otherwise."""
         p = FRICTION_PRESETS[preset]
         m, d = self.model, self.drive
-        self._sliding_friction_n = d.torque_to_force(p.coulomb_nm)
+        volts = self.machine.coulomb_friction_v
+        # a measured (fitted) sliding friction replaces the preset's; the grease film's
+        # viscous part stays the preset's
+        self._sliding_friction_n = (d.force_per_volt * volts if volts >= 0 and preset == self.machine.friction
+                                    else d.torque_to_force(p.coulomb_nm))
         for a in AXES:
             dof = self._dof[f"{a}_rotor"]
             m.dof_frictionloss[dof] = self._sliding_friction_n
@@ -212,6 +218,8 @@ class XYTable:
         self._set_lead(0.0)                 # after the screws are placed: it expands about them
         mujoco.mj_forward(m, d)
         self._encoder = None
+        if self._delay is not None:
+            self._delay.reset()
 
     @property
     def time_s(self) -> float:
@@ -220,9 +228,10 @@ class XYTable:
     def step(self, voltage_v) -> None:
         """Apply motor voltages (clipped to the limit) for one control period."""
         d = self.data
-        self._ctrl[:] = voltage_v
-        if self.machine.drive_offset_v:
-            self._ctrl += self.machine.drive_offset_v
+        if self._delay is None:
+            self._ctrl[:] = voltage_v
+            if self.machine.drive_offset_v:
+                self._ctrl += self.machine.drive_offset_v
         if self._lead_moves:
             self._set_lead(d.time)
         while self._schedule and self._schedule[0][0] <= d.time:
@@ -232,7 +241,14 @@ class XYTable:
             # constant per dof, so the twin sets it from where and how fast each screw is)
             scale = friction_multiplier(self.machine, self._rotor_v, self._rotor_q)
             self.model.dof_frictionloss[self._rotor_dofs] = self._sliding_friction_n * scale
-        mujoco.mj_step(self.model, d, nstep=self.n_substeps)
+        if self._delay is None:
+            mujoco.mj_step(self.model, d, nstep=self.n_substeps)
+        else:
+            # the latency: the voltages output earlier reach the motor during this period
+            for nstep, volts in self._delay.segments(voltage_v):
+                self._ctrl[:] = volts
+                self._ctrl += self.machine.drive_offset_v
+                mujoco.mj_step(self.model, d, nstep=nstep)
         # mj_step leaves positions of bodies/sites at the start of its last substep; bring
         # them to the integrated state so truth and encoder refer to the same instant
         mujoco.mj_kinematics(self.model, d)

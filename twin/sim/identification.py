@@ -80,18 +80,25 @@ def identify(machine: MachineConfig | None = None, duration_s: float = 120.0, dt
     machine = machine or MachineConfig()
     u = sweep_stimulus(duration_s, dt=dt)
     y = _open_loop_response(machine, u, dt)
-    fit = fit_arx(u, y, na=2, nb=3, delay=2, dt=dt, integrator=True, symmetric_numerator=True)
     # validation on a sweep the fit has not seen (downward, shorter): a free-run residual
     u_val = sweep_stimulus(duration_s / 2, f0_hz=10.0, f1_hz=0.05, dt=dt)
     y_val = _open_loop_response(machine, u_val, dt)
-    y_model = fit.model.simulate(u_val, y0=y_val[0])
-    val = float(np.sqrt(np.mean((y_model - y_val) ** 2)))
+    # Eq. 5.1's structure and its two-sample input delay; a drive with a latency
+    # (machine.actuation_delay_ms) answers later, and the dissertation chose its model "based
+    # on the residual analyses" (p.60), so the delay is then chosen by validation among 2 and
+    # the later ones the latency can reach (a drive without latency keeps exactly Eq. 5.1's 2)
+    late = int(np.ceil(machine.actuation_delay_ms * 1e-3 / dt - 1e-9))
+    linear = []
+    for delay in range(2, 3 + late):
+        f = fit_arx(u, y, na=2, nb=3, delay=delay, dt=dt, integrator=True, symmetric_numerator=True)
+        linear.append((float(np.sqrt(np.mean((f.model.simulate(u_val, y0=y_val[0]) - y_val) ** 2))), delay, f))
+    val, _, fit = min(linear, key=lambda c: c[0])
     # the same structure with Coulomb friction; encoder counts (0.25 um) below one count
     # per sample are taken as sticking.  Eq. 5.1's two-sample input delay belongs to the
     # dissertation's hardware; the twin's drive answers within one sample, so the input
     # delay is chosen by validation (the better model is the one the predictor should use)
     candidates = []
-    for delay in (1, 2):
+    for delay in range(1, 3 + late):
         fm, ff = fit_coulomb_arx(u, y, delay=delay, dt=dt, moving_threshold=1e-3)
         fv = float(np.sqrt(np.mean((fm.simulate(u_val, y0=y_val[0]) - y_val) ** 2)))
         candidates.append((fv, delay, fm, ff))
@@ -103,11 +110,13 @@ def identify(machine: MachineConfig | None = None, duration_s: float = 120.0, dt
     return IdentificationReport(fit, val, gain, pole, ok, friction_model, friction_fit, friction_val)
 
 
-#: bumped when the cached file's contents change meaning (2: the friction model keeps its own delay)
-CACHE_FORMAT = 2
+#: bumped when the cached file's contents change meaning (2: the friction model keeps its own delay;
+#: 3: a drive with latency may get a later linear model)
+CACHE_FORMAT = 3
 
-#: machine keys that shape the drive's friction: part of what identification sees
-FRICTION_SHAPE_KEYS = ("stiction_ratio", "stribeck_velocity_mm_s", "friction_ripple_pct", "friction_ripple_period_mm")
+#: machine keys of the drive itself (friction level and shape, latency): what identification sees
+DRIVE_KEYS = ("coulomb_friction_v", "stiction_ratio", "stribeck_velocity_mm_s", "friction_ripple_pct",
+              "friction_ripple_period_mm", "actuation_delay_ms")
 
 
 def _cache_key(machine: MachineConfig) -> str:
@@ -117,7 +126,7 @@ def _cache_key(machine: MachineConfig) -> str:
     sources = [twin_dir / "machine" / "table.py", twin_dir / "control" / "friction_model.py",
                twin_dir / "sim" / "identification.py", MODEL_PATH]
     key_src = json.dumps([CACHE_FORMAT, dataclasses.asdict(DriveParameters()), dataclasses.asdict(FRICTION_PRESETS[machine.friction]),
-                          {k: getattr(machine, k) for k in FRICTION_SHAPE_KEYS},
+                          {k: getattr(machine, k) for k in DRIVE_KEYS},
                           [hashlib.sha1(p.read_bytes()).hexdigest() for p in sources]], sort_keys=True)
     return hashlib.sha1(key_src.encode()).hexdigest()[:12]
 
@@ -126,12 +135,12 @@ def identified_model(s: Scenario, with_friction: bool = True) -> DiscreteTF:
     """The model ``twin identify`` fits to this scenario's drive and lubrication (cached).
 
     Machine *errors* (geometry) are not part of a motor model, so only the drive, the
-    lubrication, the shape of its friction (Stribeck, ripple) and the model's source files
+    lubrication, the shape of its friction (Stribeck, ripple), its latency and the model's source files
     key the cache.  ``with_friction`` selects the Coulomb-friction model (default) or the
     dissertation's linear ARX.
     """
     mc = s.machine
-    machine = MachineConfig(friction=mc.friction, **{k: getattr(mc, k) for k in FRICTION_SHAPE_KEYS})
+    machine = MachineConfig(friction=mc.friction, **{k: getattr(mc, k) for k in DRIVE_KEYS})
     path = cache_dir() / f"identified-{_cache_key(machine)}.json"
     try:
         d = json.loads(path.read_text())

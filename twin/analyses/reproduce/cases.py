@@ -1,17 +1,26 @@
-"""One published cell as a scenario, and all of them run: :func:`reproduce`."""
+"""One published cell as a scenario, and all of them run: :func:`reproduce`.
+
+A simulation cell (``source = "sim"``) runs the default scenario on the transfer-function
+plant (Eq. 5.2 plant, Eq. 5.3 model); a hardware cell (``"hw"``) runs
+``scenarios/prototype.toml``, the dissertation's table as built on the MuJoCo plant, with
+the cell's delay, interval and method (``overrides`` change the prototype first: the
+calibration's candidate parameters).
+"""
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
-from .published import SIM_TABLES, TOLERANCE, published_rows
+from .published import SOURCES, TOLERANCE, published_rows, tables_of
 from .report import ReproduceResult, write_outputs
 from .trends import check_trends
 
-__all__ = ["CORRECTOR_GAIN_V_PER_MM", "RECORDING_NOISE_UM", "SENSOR_NOISE_UM", "DEFAULT_DURATION_S", "method_overrides", "case_scenario", "run_case", "reproduce"]
+__all__ = ["CORRECTOR_GAIN_V_PER_MM", "RECORDING_NOISE_UM", "SENSOR_NOISE_UM", "DEFAULT_DURATION_S",
+           "PROTOTYPE_SCENARIO", "DIVERGED_UM", "Case", "method_overrides", "prototype", "case_scenario", "run_case",
+           "prepare", "canonical_method", "run_cases", "freeze_overrides", "reproduce"]
 
 
 CORRECTOR_GAIN_V_PER_MM = 1.0
@@ -26,6 +35,31 @@ SENSOR_NOISE_UM = 10.0        # per axis, in the loop: continuous case ~ 4.9 um 
 DEFAULT_DURATION_S = 20.0     # four periods of the 0.2 Hz sine (1 s warm-up excluded)
 
 
+PROTOTYPE_SCENARIO = "prototype"   # scenarios/prototype.toml: the hardware cells' plant
+
+
+DIVERGED_UM = 1000.0          # an RMS error above 1 mm is a lost loop, not a figure
+
+
+class Case(NamedTuple):
+    """One cell to run; a plain 6-tuple (the simulation fields) is accepted as well."""
+
+    delay_ms: float
+    interval_cycles: int
+    method: str
+    duration_s: float = DEFAULT_DURATION_S
+    noise: str = "recording"
+    corrector_gain: float | None = CORRECTOR_GAIN_V_PER_MM
+    source: str = "sim"
+    camera: bool = False
+    overrides: tuple = ()          # ((section, ((key, value), ...)), ...): hashable, picklable
+    seed: int = 0
+
+    @property
+    def key(self) -> tuple:
+        return self.delay_ms, self.interval_cycles, self.method
+
+
 def method_overrides(method: str, corrector_gain: float = CORRECTOR_GAIN_V_PER_MM) -> dict:
     """The ``[controller]`` keys of a table's method name."""
     if method == "smith_zoh":
@@ -38,44 +72,116 @@ def method_overrides(method: str, corrector_gain: float = CORRECTOR_GAIN_V_PER_M
 
 
 def case_scenario(delay_ms: float, interval_cycles: int, method: str, duration_s: float = DEFAULT_DURATION_S,
-                  noise: str = "recording", corrector_gain: float = CORRECTOR_GAIN_V_PER_MM, seed: int = 0):
-    """The scenario of one table cell (the default scenario on the transfer-function plant)."""
+                  noise: str = "recording", corrector_gain: float | None = CORRECTOR_GAIN_V_PER_MM, seed: int = 0,
+                  source: str = "sim", camera: bool = False, overrides: tuple | dict = ()):
+    """The scenario of one table cell.
+
+    ``source = "sim"``: the default scenario on the transfer-function plant.  ``"hw"``: the
+    prototype (``overrides`` applied first, as ``{section: {key: value}}`` or its tuple form),
+    emulated vision, or the rendered camera with ``camera`` wherever the cell has an interval
+    (a camera cannot give a frame every 2 ms: continuous cells stay on the emulated sensor, as
+    the prototype's own continuous baseline ran without vision timing).  ``corrector_gain``
+    None: the source's own (1 V/mm; the prototype file's).
+    """
     from ...scenario import load_scenario  # noqa: PLC0415
+    if source == "hw":
+        s = prototype(overrides)
+        gain = s.controller.corrector_gain if corrector_gain is None else corrector_gain
+        kind = "camera" if camera and interval_cycles > 1 else s.sensor.kind
+        return s.replace(run={"duration_s": float(duration_s), "seed": int(seed)},
+                         sensor={"kind": kind, "delay_ms": float(delay_ms), "interval_cycles": int(interval_cycles)},
+                         controller=method_overrides(method, gain))
     s = load_scenario("default")
     sensor_noise = SENSOR_NOISE_UM if noise == "sensor" else 0.0
+    gain = CORRECTOR_GAIN_V_PER_MM if corrector_gain is None else corrector_gain
     return s.replace(
         run={"duration_s": float(duration_s), "seed": int(seed)},
         plant={"kind": "transfer-function"},
         machine={"friction": "light"},
         sensor={"kind": "emulated", "delay_ms": float(delay_ms), "interval_cycles": int(interval_cycles),
                 "noise_um": float(sensor_noise)},
-        controller={**method_overrides(method, corrector_gain), "kc": 10.0, "ti_s": 0.05, "model": "auto"},
+        controller={**method_overrides(method, gain), "kc": 10.0, "ti_s": 0.05, "model": "auto"},
     )
 
 
+def prototype(overrides: tuple | dict = ()):
+    """``scenarios/prototype.toml`` with ``overrides`` (``{section: {key: value}}`` or its tuple form)."""
+    from ...scenario import load_scenario  # noqa: PLC0415
+    s = load_scenario(PROTOTYPE_SCENARIO)
+    changes = dict(overrides) if isinstance(overrides, dict) else {sec: dict(kv) for sec, kv in overrides}
+    return s.replace(**changes) if changes else s
+
+
 def run_case(case: tuple) -> dict:
-    """Run one (delay_ms, interval_cycles, method, duration_s, noise, corrector_gain) cell.
+    """Run one cell (a :class:`Case`, or the simulation 6-tuple (delay_ms, interval_cycles,
+    method, duration_s, noise, corrector_gain)).
 
     Returns the planar RMS error with the recording noise (``rms_um``, the number compared
-    with the table) and without it (``rms_clean_um``), in um.
+    with the table) and without it (``rms_clean_um``), in um; ``status`` is "ok" or
+    "diverged" (non-finite, or above :data:`DIVERGED_UM`).  Hardware cells have no
+    recording noise: their noise is the vision sensor's, in the loop.
     """
     from ...sim.loop import simulate  # noqa: PLC0415
     from ...sim.metrics import compute_metrics  # noqa: PLC0415
-    delay_ms, interval, method, duration_s, noise, gain = case
-    s = case_scenario(delay_ms, interval, method, duration_s, noise, gain)
+    c = Case(*case)
+    s = case_scenario(c.delay_ms, c.interval_cycles, c.method, c.duration_s, c.noise, c.corrector_gain, c.seed,
+                      c.source, c.camera, c.overrides)
     r = simulate(s)
     m = compute_metrics(r)
     keep = r.t_s >= s.run.warmup_s
     err = (r.reference_m - r.true_m)[keep]
     clean = float(np.sqrt(np.mean(np.sum(err ** 2, axis=1)))) * 1e6
-    if noise == "recording":
+    if c.source == "sim" and c.noise == "recording":
         # the same noise sequence for every cell (common random numbers): cells differ by control only
         n = np.random.default_rng([s.run.seed, 99]).normal(0.0, RECORDING_NOISE_UM * 1e-6, err.shape)
         rms = float(np.sqrt(np.mean(np.sum((err - n) ** 2, axis=1)))) * 1e6
     else:
-        rms = m["rms_planar_error_um"]
+        rms = clean if c.source == "hw" else m["rms_planar_error_um"]
+    status = "ok" if np.isfinite(rms) and rms <= DIVERGED_UM else "diverged"
     return {"rms_um": rms, "rms_clean_um": clean, "rms_x_um": m["rms_axis_error_um"]["x"],
-            "max_um": m["max_planar_error_um"], "max_abs_voltage_v": m["max_abs_voltage_v"]}
+            "max_um": m["max_planar_error_um"], "max_abs_voltage_v": m["max_abs_voltage_v"], "status": status}
+
+
+def _run_keyed(case: Case) -> tuple:
+    return case, run_case(case)
+
+
+def prepare(source: str, overrides=()) -> None:
+    """Identify the prototype's drive once, here, before workers start (they read the cache)."""
+    if source != "hw":
+        return
+    from ...sim.assembly import build_model  # noqa: PLC0415
+    build_model(case_scenario(0, 0, "smith_zoh", 2.0, source="hw", overrides=overrides))
+
+
+def _prepare_task(task: tuple) -> None:
+    prepare(*task)
+
+
+def canonical_method(method: str) -> str:
+    """The tables' name for one controller: ``smith_zoh`` (Ch. 5) and ``zoh`` (Ch. 6) are one
+    run (the held residual, no corrector; checked to the last digit), so it runs once."""
+    return "zoh" if method == "smith_zoh" else method
+
+
+def run_cases(cases, workers: int = 2, progress=None) -> dict:
+    """Run many :class:`Case` s on the engine's pool; ``{case: result}``.  ``progress(n_done)``.
+
+    Each distinct prototype (``overrides``) is identified first, on the same pool, so the
+    cells' workers find its model in the cache.
+    """
+    from ..engine import Pool  # noqa: PLC0415
+    cases = list(dict.fromkeys(Case(*c) for c in cases))
+    drives = list(dict.fromkeys((c.source, c.overrides) for c in cases if c.source == "hw"))
+    out = {}
+    with Pool(workers) as pool:
+        list(pool.map_unordered(_prepare_task, drives))
+    with Pool(workers) as pool:
+        for case, res in pool.map_unordered(_run_keyed, cases):
+            out[case] = res
+            if progress is not None:
+                progress(len(out))
+    return out
 
 
 def _progress(total: int, enabled: bool):
@@ -87,13 +193,14 @@ def _progress(total: int, enabled: bool):
 
 def reproduce(tables=None, out_dir: str | Path | None = "results/reproduce", workers: int = 2,
               duration_s: float | None = None, noise: str = "recording",
-              corrector_gain: float = CORRECTOR_GAIN_V_PER_MM, progress: bool = True) -> ReproduceResult:
-    """Re-run the simulation tables and compare them with the published numbers.
+              corrector_gain: float | None = None, progress: bool = True, source: str = "sim",
+              camera: bool = False, overrides: tuple | dict = ()) -> ReproduceResult:
+    """Re-run the published tables of ``source`` and compare them with the published numbers.
 
     Parameters
     ----------
     tables : list of str, optional
-        Any of :data:`SIM_TABLES` (all by default).
+        Tables of the source (all by default): :data:`SIM_TABLES` or :data:`HW_TABLES`.
     out_dir : path or None
         Where the per-table CSV and PNG, ``reproduce.csv`` and ``trends.json`` go (None: nowhere).
     workers : int
@@ -101,51 +208,78 @@ def reproduce(tables=None, out_dir: str | Path | None = "results/reproduce", wor
     duration_s : float
         Simulated time per cell (default 20 s = four periods of the sine).
     noise : "recording" or "sensor"
-        Where the dissertation's Gaussian noise goes (see the module docstring).
-    corrector_gain : float
-        Kp2 of the ``*_m`` methods, V/mm.
+        Simulation cells: where the dissertation's Gaussian noise goes (see the package docstring).
+    corrector_gain : float, optional
+        Kp2 of the ``*_m`` methods, V/mm (default: 1 V/mm; the prototype file's for hardware).
+    source : "sim" or "hw"
+        The simulation tables on the transfer-function plant, or the hardware tables on the
+        prototype scenario.
+    camera : bool
+        Hardware cells with an interval measured through the rendered camera (slow).
+    overrides : dict
+        ``{section: {key: value}}`` applied to the prototype (hardware cells).
     """
     from ...errors import UsageError  # noqa: PLC0415
-    tables = list(SIM_TABLES) if not tables else list(tables)
-    bad = [t for t in tables if t not in SIM_TABLES]
+    if source not in SOURCES:
+        raise UsageError(f"--source {source!r}: allowed {', '.join(SOURCES)}")
+    known = tables_of(source)
+    tables = list(known) if not tables else list(tables)
+    bad = [t for t in tables if t not in known]
     if bad:
-        raise UsageError(f"unknown table {', '.join(bad)}: the simulation tables are {', '.join(SIM_TABLES)}")
+        kind = "simulation" if source == "sim" else "hardware"
+        raise UsageError(f"unknown table {', '.join(bad)}: the {kind} tables are {', '.join(known)}")
     if noise not in ("recording", "sensor"):
         raise UsageError(f"noise = {noise!r}: allowed 'recording', 'sensor'")
+    if camera and source != "hw":
+        raise UsageError("--camera needs --source hw (the simulation tables run on the transfer-function plant)")
     duration_s = DEFAULT_DURATION_S if duration_s is None else float(duration_s)
-    rows = published_rows(tables)
-    keys = sorted({(r["delay_ms"], r["interval_cycles"], r["method"]) for r in rows})
-    cases = [(d, i, m, duration_s, noise, corrector_gain) for d, i, m in keys]
-    results: dict = {}
+    frozen = freeze_overrides(overrides)
+    rows = published_rows(tables, source)
+    keys = sorted({(r["delay_ms"], r["interval_cycles"], canonical_method(r["method"])) for r in rows})
+    cases = [Case(d, i, m, duration_s, noise, corrector_gain, source, camera, frozen) for d, i, m in keys]
     bar = _progress(len(cases), progress)
-    if workers > 1 and len(cases) > 1:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            for key, res in zip(keys, ex.map(run_case, cases)):
-                results[key] = res
-                if bar:
-                    bar.update()
-    else:
-        for key, case in zip(keys, cases):
-            results[key] = run_case(case)
-            if bar:
-                bar.update()
+    done = run_cases(cases, workers, (lambda n: bar.update()) if bar else None)
     if bar:
         bar.close()
+    results = {c.key: res for c, res in done.items()}
     for r in rows:
-        res = results[(r["delay_ms"], r["interval_cycles"], r["method"])]
+        res = results[(r["delay_ms"], r["interval_cycles"], canonical_method(r["method"]))]
         r["ours_um"] = res["rms_um"]
         r["ours_clean_um"] = res["rms_clean_um"]
+        r["status"] = res["status"]
         r["diff_um"] = r["ours_um"] - r["published_um"]
         r["diff_pct"] = 100.0 * r["diff_um"] / r["published_um"]
-        r["within"] = abs(r["diff_pct"]) <= 100 * TOLERANCE
+        r["within"] = res["status"] == "ok" and abs(r["diff_pct"]) <= 100 * TOLERANCE
     outside = [r for r in rows if not r["within"]]
-    trends = check_trends(rows)
-    settings = {"duration_s": duration_s, "warmup_s": 1.0, "noise": noise,
-                "recording_noise_um": RECORDING_NOISE_UM if noise == "recording" else 0.0,
-                "sensor_noise_um": SENSOR_NOISE_UM if noise == "sensor" else 0.0,
-                "corrector_gain_v_per_mm": corrector_gain, "plant": "Eq. 5.2", "model": "Eq. 5.3",
-                "kc_v_per_mm": 10.0, "ti_s": 0.05, "tolerance": TOLERANCE}
-    result = ReproduceResult(rows, trends, outside, settings)
+    trends = check_trends(rows, source)
+    result = ReproduceResult(rows, trends, outside, _settings(source, duration_s, noise, corrector_gain, camera, frozen))
     if out_dir is not None:
         result.files = write_outputs(result, Path(out_dir), tables)
     return result
+
+
+def freeze_overrides(overrides) -> tuple:
+    """``{section: {key: value}}`` as a sorted tuple (hashable: part of a :class:`Case`)."""
+    if isinstance(overrides, tuple):
+        return overrides
+    return tuple(sorted((sec, tuple(sorted(kv.items()))) for sec, kv in dict(overrides).items()))
+
+
+def _settings(source, duration_s, noise, corrector_gain, camera, overrides) -> dict:
+    if source == "sim":
+        gain = CORRECTOR_GAIN_V_PER_MM if corrector_gain is None else corrector_gain
+        return {"source": "sim", "duration_s": duration_s, "warmup_s": 1.0, "noise": noise,
+                "recording_noise_um": RECORDING_NOISE_UM if noise == "recording" else 0.0,
+                "sensor_noise_um": SENSOR_NOISE_UM if noise == "sensor" else 0.0,
+                "corrector_gain_v_per_mm": gain, "plant": "Eq. 5.2", "model": "Eq. 5.3",
+                "kc_v_per_mm": 10.0, "ti_s": 0.05, "tolerance": TOLERANCE}
+    s = prototype(overrides)
+    m, c = s.machine, s.controller
+    return {"source": "hw", "scenario": PROTOTYPE_SCENARIO, "duration_s": duration_s, "warmup_s": s.run.warmup_s,
+            "sensor": "camera (cells with an interval)" if camera else s.sensor.kind,
+            "noise_um": s.sensor.noise_um, "coulomb_friction_v": m.coulomb_friction_v,
+            "stiction_ratio": m.stiction_ratio, "stribeck_velocity_mm_s": m.stribeck_velocity_mm_s,
+            "actuation_delay_ms": m.actuation_delay_ms, "friction": m.friction, "model": c.model,
+            "corrector_gain_v_per_mm": c.corrector_gain if corrector_gain is None else corrector_gain,
+            "kc_v_per_mm": c.kc, "ti_s": c.ti_s, "overrides": {sec: dict(kv) for sec, kv in overrides},
+            "tolerance": TOLERANCE}

@@ -1,4 +1,4 @@
-"""``twin reproduce [TABLE ...]``: its arguments and what it runs."""
+"""``twin reproduce [TABLE ...] [--source sim|hw] [--camera]``: its arguments and what it runs."""
 
 from __future__ import annotations
 
@@ -12,24 +12,36 @@ __all__ = ["cli_main", "add_arguments", "run_command"]
 
 
 def cli_main(tables=None, out_dir: str | Path = "results/reproduce", workers: int = 2,
-             duration_s: float | None = None, noise: str = "recording", stream=None) -> int:
+             duration_s: float | None = None, noise: str = "recording", stream=None, source: str = "sim",
+             camera: bool = False) -> int:
     """What ``twin reproduce [TABLE ...] [--out DIR]`` runs: prints the report, writes the files.
 
     Returns the exit status (0; bad table names raise :class:`~twin.errors.UsageError`).
     """
+    from ...paths import check_writable  # noqa: PLC0415
     stream = stream or sys.stdout
-    result = reproduce(tables, out_dir, workers=workers, duration_s=duration_s, noise=noise)
+    check_writable(Path(out_dir), "--out")
+    result = reproduce(tables, out_dir, workers=workers, duration_s=duration_s, noise=noise, source=source,
+                       camera=camera)
     print(format_report(result, tables or None), file=stream)
     print(f"\nwrote {len(result.files)} files to {out_dir}", file=stream)
     return 0
 
 
 def add_arguments(q, scenario_args) -> None:
-    q.add_argument("tables", nargs="*", metavar="TABLE", help="e.g. 5-1 6-9 (default: every simulation table)")
-    q.add_argument("--out", default="results/reproduce", metavar="DIR")
+    q.add_argument("tables", nargs="*", metavar="TABLE",
+                   help="e.g. 5-1 6-9 (default: every table of the source)")
+    q.add_argument("--source", choices=("sim", "hw"), default="sim",
+                   help="sim: the simulation tables on the transfer-function plant; hw: the hardware tables "
+                        "on scenarios/prototype.toml")
+    q.add_argument("--camera", action="store_true",
+                   help="hw: measure the cells that have an interval through the rendered camera (slow)")
+    q.add_argument("--out", default=None, metavar="DIR", help="default results/reproduce (hw: results/reproduce-hw)")
     q.add_argument("--workers", type=int, default=2)
     q.add_argument("--duration-s", type=float, default=None, help="simulated time per cell")
 
 
 def run_command(args) -> int:
-    return cli_main(args.tables or None, args.out, workers=args.workers, duration_s=args.duration_s)
+    out = args.out or ("results/reproduce-hw" if args.source == "hw" else "results/reproduce")
+    return cli_main(args.tables or None, out, workers=args.workers, duration_s=args.duration_s,
+                    source=args.source, camera=args.camera)

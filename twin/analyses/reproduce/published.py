@@ -1,14 +1,34 @@
-"""The dissertation's simulation tables as published (``published_tables.csv``, simulation rows) and the tolerance held against them."""
+"""The dissertation's tables as published (``published_tables.csv``: simulation and hardware rows), the
+hardware cells the twin is calibrated on, and the tolerance held against them.
+
+The hardware tables split into a **training** set (:data:`TRAINING_TABLES`: 21 of the 99
+cells, Tables 5-1, 5-2 and 6-3) that ``twin calibrate-twin`` fits the prototype's unknown
+physical parameters to, and a **validation** set (the other 78) that the fit never sees.
+Several validation cells repeat a training cell's set-up and published value (the 0 ms | 0
+baseline of 14.2 um is printed in five tables): :func:`repeats_training` marks them, so the
+independent validation cells can be counted apart.
+"""
 
 from __future__ import annotations
 
 import csv
 import io
 
-__all__ = ["SIM_TABLES", "TABLE_TITLES", "TOLERANCE", "published_rows"]
+__all__ = ["SIM_TABLES", "HW_TABLES", "TRAINING_TABLES", "SOURCES", "TABLE_TITLES", "TOLERANCE", "published_rows",
+           "tables_of", "fit_set", "repeats_training"]
 
 
 SIM_TABLES = ("5-1", "5-2", "5-3", "6-1", "6-5", "6-9", "6-11", "6-13")
+
+
+HW_TABLES = ("5-1", "5-2", "5-3", "6-3", "6-7", "6-9", "6-12", "6-14", "6-15")
+
+
+#: the hardware tables the calibration fits (21 of 99 cells); every other hardware cell validates
+TRAINING_TABLES = ("5-1", "5-2", "6-3")
+
+
+SOURCES = ("sim", "hw")
 
 
 TABLE_TITLES = {
@@ -20,6 +40,11 @@ TABLE_TITLES = {
     "6-9": "model input corrector",
     "6-11": "extrapolation + corrector, intermittent feedback",
     "6-13": "extrapolation + corrector, delayed and intermittent feedback",
+    "6-3": "extrapolation, intermittent feedback (hardware)",
+    "6-7": "extrapolation, delayed and intermittent feedback (hardware)",
+    "6-12": "extrapolation + corrector, intermittent feedback (hardware)",
+    "6-14": "extrapolation + corrector, delayed and intermittent feedback (hardware)",
+    "6-15": "interpolation + corrector beside extrapolation (hardware)",
 }
 
 
@@ -123,12 +148,148 @@ _PUBLISHED = """table,delay_ms,interval_cycles,method,rms_um
 """
 
 
-def published_rows(tables=None) -> list[dict]:
-    """The published simulation cells of ``tables`` (all by default), in table order."""
-    rows = []
-    for r in csv.DictReader(io.StringIO(_PUBLISHED)):
-        if tables is None or r["table"] in tables:
-            rows.append({"table": r["table"], "delay_ms": int(r["delay_ms"]),
-                         "interval_cycles": int(r["interval_cycles"]), "method": r["method"],
-                         "published_um": float(r["rms_um"])})
-    return rows
+# the hardware rows of ../shared/spec/published_tables.csv (Wong 2011, "Real time" columns)
+_PUBLISHED_HW = """table,delay_ms,interval_cycles,method,rms_um
+5-1,0,0,smith_zoh,17.03
+5-1,100,0,smith_zoh,38.92
+5-1,200,0,smith_zoh,58.80
+5-1,300,0,smith_zoh,67.16
+5-1,400,0,smith_zoh,73.91
+5-1,500,0,smith_zoh,84.68
+5-2,0,0,smith_zoh,17.03
+5-2,0,50,smith_zoh,23.52
+5-2,0,100,smith_zoh,25.93
+5-2,0,150,smith_zoh,37.47
+5-2,0,200,smith_zoh,42.11
+5-2,0,250,smith_zoh,45.97
+5-3,0,0,smith_zoh,17.03
+5-3,100,50,smith_zoh,47.62
+5-3,200,100,smith_zoh,53.76
+5-3,300,150,smith_zoh,63.94
+5-3,400,200,smith_zoh,84.16
+5-3,500,250,smith_zoh,100.96
+6-3,0,0,zoh,14.2
+6-3,0,50,zoh,20.19
+6-3,0,50,foh,16.2
+6-3,0,50,soh,16.76
+6-3,0,50,toh,15.55
+6-3,0,100,zoh,31.64
+6-3,0,100,foh,19.09
+6-3,0,100,soh,43.92
+6-3,0,100,toh,33.93
+6-7,0,0,zoh,14.2
+6-7,100,50,zoh,57.8
+6-7,100,50,foh,73.67
+6-7,100,50,soh,69.5
+6-7,100,50,toh,77.46
+6-7,200,100,zoh,70.28
+6-7,200,100,foh,102.74
+6-7,200,100,soh,84.43
+6-7,200,100,toh,99.33
+6-9,100,0,zoh,33.85
+6-9,100,0,zoh_m,26.74
+6-9,200,0,zoh,59.43
+6-9,200,0,zoh_m,37.77
+6-9,0,50,zoh,23.4
+6-9,0,50,zoh_m,21.72
+6-9,0,100,zoh,33.28
+6-9,0,100,zoh_m,27.9
+6-9,100,50,zoh,57.8
+6-9,100,50,zoh_m,45.5
+6-9,200,100,zoh,70.28
+6-9,200,100,zoh_m,56.66
+6-12,0,0,zoh,14.2
+6-12,0,50,zoh_m,18.04
+6-12,0,50,zoh,20.19
+6-12,0,50,foh_m,15.73
+6-12,0,50,foh,16.2
+6-12,0,50,soh_m,15.08
+6-12,0,50,soh,16.76
+6-12,0,50,toh_m,15.13
+6-12,0,50,toh,15.55
+6-12,0,100,zoh_m,19.06
+6-12,0,100,zoh,31.64
+6-12,0,100,foh_m,18.37
+6-12,0,100,foh,19.09
+6-12,0,100,soh_m,34.77
+6-12,0,100,soh,43.92
+6-12,0,100,toh_m,22.62
+6-12,0,100,toh,33.93
+6-14,0,0,zoh,14.2
+6-14,100,50,zoh_m,45.5
+6-14,100,50,zoh,57.8
+6-14,100,50,foh_m,37.4
+6-14,100,50,foh,73.67
+6-14,100,50,soh_m,51.99
+6-14,100,50,soh,69.5
+6-14,100,50,toh_m,36.22
+6-14,100,50,toh,77.46
+6-14,200,100,zoh_m,56.66
+6-14,200,100,zoh,70.28
+6-14,200,100,foh_m,58.22
+6-14,200,100,foh,102.74
+6-14,200,100,soh_m,61.1
+6-14,200,100,soh,84.43
+6-14,200,100,toh_m,56.63
+6-14,200,100,toh,99.33
+6-15,0,0,zoh,14.20
+6-15,100,50,zoh,57.80
+6-15,100,50,zoh_m,45.50
+6-15,100,50,foh_m,37.40
+6-15,100,50,soh_m,51.99
+6-15,100,50,toh_m,36.22
+6-15,100,50,interp1_m,28.59
+6-15,100,50,interp2_m,24.19
+6-15,100,50,interp3_m,28.16
+6-15,200,100,zoh,70.28
+6-15,200,100,zoh_m,56.66
+6-15,200,100,foh_m,58.22
+6-15,200,100,soh_m,61.10
+6-15,200,100,toh_m,56.63
+6-15,200,100,interp1_m,38.88
+6-15,200,100,interp2_m,36.57
+6-15,200,100,interp3_m,37.46
+"""
+
+
+def tables_of(source: str) -> tuple:
+    """The tables published for ``source`` ("sim" or "hw")."""
+    return SIM_TABLES if source == "sim" else HW_TABLES
+
+
+def fit_set(table: str, source: str) -> str:
+    """"training" or "validation" for a hardware table, "" for a simulation table."""
+    if source != "hw":
+        return ""
+    return "training" if table in TRAINING_TABLES else "validation"
+
+
+def published_rows(tables=None, source: str = "sim") -> list[dict]:
+    """The published cells of ``source`` in ``tables`` (all by default), in table order.
+
+    Hardware rows carry ``fit_set`` ("training" / "validation") and ``repeats_training``.
+    """
+    every = _read(_PUBLISHED if source == "sim" else _PUBLISHED_HW, source)
+    if source == "hw":
+        training = {(_config(r), r["published_um"]) for r in every if r["fit_set"] == "training"}
+        for r in every:
+            r["repeats_training"] = r["fit_set"] == "validation" and (_config(r), r["published_um"]) in training
+    return [r for r in every if tables is None or r["table"] in tables]
+
+
+def _read(text: str, source: str) -> list[dict]:
+    return [{"table": r["table"], "source": source, "delay_ms": int(r["delay_ms"]),
+             "interval_cycles": int(r["interval_cycles"]), "method": r["method"],
+             "published_um": float(r["rms_um"]), "fit_set": fit_set(r["table"], source)}
+            for r in csv.DictReader(io.StringIO(text))]
+
+
+def _config(row: dict) -> tuple:
+    # smith_zoh (Ch. 5) and zoh (Ch. 6) are one controller: the held residual, no corrector
+    method = "zoh" if row["method"] == "smith_zoh" else row["method"]
+    return row["delay_ms"], row["interval_cycles"], method
+
+
+def repeats_training(row: dict) -> bool:
+    """True for a validation cell that is a training cell again: same set-up, same published value."""
+    return bool(row.get("repeats_training"))

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .published import SIM_TABLES, TABLE_TITLES, TOLERANCE
+from .published import HW_TABLES, SIM_TABLES, TABLE_TITLES, TOLERANCE
 
 __all__ = ["ReproduceResult", "format_table", "format_report", "write_outputs"]
 
@@ -35,45 +35,71 @@ class ReproduceResult:
 
 
 def format_table(rows: list, table: str) -> str:
-    """One table as text: case, method, ours, published, difference."""
+    """One table as text: case, method, ours, published, difference (hardware: the fit set too)."""
+    cells = [r for r in rows if r["table"] == table]
+    hw = bool(cells) and cells[0].get("source") == "hw"
     lines = [f"Table {table}: {TABLE_TITLES.get(table, '')} (RMS planar error, um)",
              f"  {'delay|interval':>15} {'method':>9} {'ours':>8} {'published':>9} {'diff':>8} {'diff %':>7}"
-             f" {'no-noise':>8}"]
-    for r in rows:
-        if r["table"] != table:
-            continue
+             + (f" {'set':>11}" if hw else f" {'no-noise':>8}")]
+    for r in cells:
         flag = "" if r["within"] else "  <- outside +-40%"
+        if r.get("status", "ok") != "ok":
+            flag = f"  <- {r['status']}"
+        tail = (f" {_set_label(r):>11}" if hw else f" {r['ours_clean_um']:8.2f}")
         lines.append(f"  {str(r['delay_ms']) + ' ms|' + str(r['interval_cycles']):>15} {r['method']:>9}"
                      f" {r['ours_um']:8.2f} {r['published_um']:9.2f} {r['diff_um']:+8.2f} {r['diff_pct']:+6.0f}%"
-                     f" {r['ours_clean_um']:8.2f}{flag}")
+                     f"{tail}{flag}")
     return "\n".join(lines)
 
 
-def format_report(result: ReproduceResult, tables=None) -> str:
-    tables = tables or sorted({r["table"] for r in result.rows}, key=SIM_TABLES.index)
-    st = result.settings
-    head = (f"twin reproduce: transfer-function plant (Eq. 5.2), model Eq. 5.3, PI Kc = 10 V/mm, Ti = 0.05 s, "
+def _set_label(r: dict) -> str:
+    if r["fit_set"] == "training":
+        return "training"
+    return "valid.(rep)" if r.get("repeats_training") else "validation"
+
+
+def _header(st: dict) -> str:
+    if st.get("source") == "hw":
+        return (f"twin reproduce --source hw: scenarios/{st['scenario']}.toml (MuJoCo table, {st['sensor']} vision, "
+                f"model {st['model']}), PI Kc = {st['kc_v_per_mm']:g} V/mm, Ti = {st['ti_s']:g} s, "
+                f"{st['duration_s']:g} s per run ({st['warmup_s']:g} s warm-up); drive: Coulomb "
+                f"{st['coulomb_friction_v']:g} V, stiction x{st['stiction_ratio']:g} over "
+                f"{st['stribeck_velocity_mm_s']:g} mm/s, latency {st['actuation_delay_ms']:g} ms; vision noise "
+                f"{st['noise_um']:g} um/axis; corrector Kp2 = {st['corrector_gain_v_per_mm']:g} V/mm"
+                + (f"; overrides {st['overrides']}" if st.get("overrides") else "")
+                + "\n(set: training = fitted by `twin calibrate-twin`; validation = never seen by the fit; "
+                  "(rep) = a training cell printed again in another table)")
+    return (f"twin reproduce: transfer-function plant (Eq. 5.2), model Eq. 5.3, PI Kc = 10 V/mm, Ti = 0.05 s, "
             f"0.2 Hz 2 mm p-p sine, {st['duration_s']:g} s per run ({st['warmup_s']:g} s warm-up), "
             f"noise: {st['noise']} ({max(st['recording_noise_um'], st['sensor_noise_um']):g} um/axis), "
             f"corrector Kp2 = {st['corrector_gain_v_per_mm']:g} V/mm")
-    parts = [head, ""]
+
+
+def format_report(result: ReproduceResult, tables=None) -> str:
+    st = result.settings
+    order = HW_TABLES if st.get("source") == "hw" else SIM_TABLES
+    tables = tables or sorted({r["table"] for r in result.rows}, key=order.index)
+    parts = [_header(st), ""]
     for t in tables:
         parts += [format_table(result.rows, t), ""]
-    parts.append("Trends (the dissertation's claims):")
+    parts.append("Trends (the dissertation's claims):" if st.get("source") != "hw"
+                 else "Orderings (the hardware's findings):")
     for name, ok, detail in result.trends:
-        parts.append(f"  [{'holds' if ok else 'FAILS'}] {name}: {detail}")
+        parts.append(f"  [{'holds' if ok else 'fails'}] {name}: {detail}")
     if result.outside:
         parts.append("Cells outside +-40%:")
         for r in result.outside:
-            parts.append(f"  Table {r['table']} {r['delay_ms']} ms|{r['interval_cycles']} {r['method']}: "
-                         f"ours {r['ours_um']:.2f} vs {r['published_um']:.2f} ({r['diff_pct']:+.0f}%)")
+            label = f" [{_set_label(r)}]" if r.get("source") == "hw" else ""
+            parts.append(f"  Table {r['table']} {r['delay_ms']} ms|{r['interval_cycles']} {r['method']}{label}: "
+                         f"ours {r['ours_um']:.2f} vs {r['published_um']:.2f} ({r['diff_pct']:+.0f}%)"
+                         + (f", {r['status']}" if r.get("status", "ok") != "ok" else ""))
     else:
         parts.append("No cell outside +-40%.")
     return "\n".join(parts)
 
 
-_FIELDS = ["table", "delay_ms", "interval_cycles", "method", "published_um", "ours_um", "diff_um", "diff_pct",
-           "within", "ours_clean_um"]
+_FIELDS = ["table", "source", "delay_ms", "interval_cycles", "method", "published_um", "ours_um", "diff_um",
+           "diff_pct", "within", "ours_clean_um", "fit_set", "status"]
 
 
 def _write_csv(path: Path, rows: list) -> None:
@@ -82,7 +108,7 @@ def _write_csv(path: Path, rows: list) -> None:
         w = csv.DictWriter(fh, fieldnames=_FIELDS, extrasaction="ignore")
         w.writeheader()
         for r in rows:
-            w.writerow({k: (f"{r[k]:.4f}" if isinstance(r[k], float) else r[k]) for k in _FIELDS})
+            w.writerow({k: (f"{r[k]:.4f}" if isinstance(r.get(k), float) else r.get(k, "")) for k in _FIELDS})
     os.replace(tmp, path)
 
 
@@ -91,8 +117,11 @@ def _plot(path: Path, rows: list, table: str) -> None:
     labels = [f"{r['delay_ms']}|{r['interval_cycles']}\n{r['method']}" for r in rows]
     x = np.arange(len(rows))
     fig, ax = plt.subplots(figsize=(max(6.0, 0.55 * len(rows) + 2), 4.2))
-    ax.bar(x - 0.2, [r["published_um"] for r in rows], 0.4, label="published (sim)", color="0.6")
-    ax.bar(x + 0.2, [r["ours_um"] for r in rows], 0.4, label="ours", color="tab:blue")
+    source = rows[0].get("source", "sim") if rows else "sim"
+    ax.bar(x - 0.2, [r["published_um"] for r in rows], 0.4, label=f"published ({source})", color="0.6")
+    colours = ["tab:orange" if r.get("fit_set") == "training" else "tab:blue" for r in rows]
+    ax.bar(x + 0.2, [r["ours_um"] for r in rows], 0.4, color=colours,
+           label="ours (orange: training cell)" if source == "hw" else "ours")
     ax.errorbar(x - 0.2, [r["published_um"] for r in rows],
                 yerr=[[TOLERANCE * r["published_um"] for r in rows]] * 2, fmt="none", ecolor="k",
                 capsize=2, lw=0.8, label="+-40%")
@@ -121,7 +150,7 @@ def write_outputs(result: ReproduceResult, out_dir: Path, tables) -> list:
     p = out_dir / "trends.json"
     data = {"settings": result.settings,
             "trends": [{"claim": n, "holds": ok, "detail": d} for n, ok, d in result.trends],
-            "outside_tolerance": [{k: r[k] for k in _FIELDS} for r in result.outside]}
+            "outside_tolerance": [{k: r.get(k) for k in _FIELDS} for r in result.outside]}
     tmp = p.with_name(p.name + ".tmp")
     tmp.write_text(json.dumps(data, indent=2) + "\n")
     os.replace(tmp, p)

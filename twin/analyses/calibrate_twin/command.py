@@ -1,0 +1,145 @@
+"""``twin calibrate-twin [--out DIR]``: fit the prototype's drive and vision to the hardware's training cells.
+
+Prints the fitted parameters with their uncertainties, the training cells at the optimum,
+the validation cells (never seen by the fit) at the optimum and with each parameter moved
+by +-1 sigma, and the ``[machine]`` / ``[sensor]`` lines for ``scenarios/prototype.toml``;
+writes ``DIR/calibration.json`` and ``DIR/report.txt``.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..reproduce.cases import DEFAULT_DURATION_S
+from ..reproduce.published import TOLERANCE, TRAINING_TABLES
+from .fit import FIT_DURATION_S, fit
+from .parameters import PARAMETERS, from_scenario
+
+__all__ = ["add_arguments", "run_command", "calibrate", "format_calibration"]
+
+
+def calibrate(out_dir: str | Path | None = "results/calibrate-twin", workers: int = 2,
+              duration_s: float = FIT_DURATION_S, max_nfev: int = 30, validation: bool = True,
+              start: str = "fixed", stream=None) -> dict:
+    """Run the fit (and the validation effects); returns what ``calibration.json`` holds."""
+    from ...paths import atomic_write_text  # noqa: PLC0415
+    from ..reproduce.cases import prototype  # noqa: PLC0415
+    from .validation import effects  # noqa: PLC0415
+
+    def log(text):
+        if stream is not None:
+            print(text, file=stream, flush=True)
+
+    x0 = from_scenario(prototype()) if start == "prototype" else None
+    log(f"fitting {len(PARAMETERS)} parameters to Tables {', '.join(TRAINING_TABLES)} "
+        f"({duration_s:g} s per cell, {workers} workers)")
+    res = fit(x0, workers, duration_s, max_nfev, log)
+    out = {"method": "least squares on ln(ours / published), Laplace covariance s^2 (J^T J)^-1 at the optimum",
+           "training_tables": list(TRAINING_TABLES), "duration_s": duration_s, "nfev": res.nfev,
+           "runs": res.n_runs, "status": res.status,
+           "parameters": {p.name: {"section": p.section, "unit": p.unit, "value": res.values[p.name],
+                                   "sigma": res.sigma[p.name], "sigma_fit_space": float(s), "scale": p.scale,
+                                   "bounds": [p.lower, p.upper], "start": p.start, "doc": p.doc}
+                          for p, s in zip(PARAMETERS, res.sigma_fit)},
+           "correlation": np.round(res.correlation, 3).tolist(),
+           "training": {"rms_log": res.rms_log, "s": res.s, "dof": res.dof,
+                        "cells": [_cell(r, v) for r, v in zip(res.training_rows, res.residuals)]}}
+    if validation:
+        log("validation cells at the optimum and at each parameter +-1 sigma")
+        eff = effects(res.x, res.sigma_fit, workers, duration_s, log)
+        out["validation"] = {"optimum": eff["optimum"],
+                             "cells": [_cell(r, v) for r, v in zip(eff["rows"], eff["residuals"])],
+                             "by_parameter": eff["by_parameter"]}
+    if out_dir is not None:
+        d = Path(out_dir)
+        d.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(d / "calibration.json", json.dumps(out, indent=2) + "\n")
+        atomic_write_text(d / "report.txt", format_calibration(out) + "\n")
+    return out
+
+
+def _cell(row: dict, residual: float) -> dict:
+    ours = row["published_um"] * float(np.exp(residual))
+    return {"table": row["table"], "delay_ms": row["delay_ms"], "interval_cycles": row["interval_cycles"],
+            "method": row["method"], "published_um": row["published_um"], "ours_um": ours,
+            "diff_pct": 100.0 * (ours / row["published_um"] - 1.0), "repeats_training": bool(row.get("repeats_training")),
+            "within": abs(ours / row["published_um"] - 1.0) <= TOLERANCE}
+
+
+def format_calibration(c: dict) -> str:
+    """The calibration as text (what the command prints)."""
+    lines = [f"twin calibrate-twin: {len(c['parameters'])} parameters fitted to Tables {', '.join(c['training_tables'])} "
+             f"({len(c['training']['cells'])} hardware cells, {c['duration_s']:g} s per cell; {c['nfev']} fit "
+             f"evaluations, {c['runs']} runs)", "", "Fitted parameters (1 sigma, Laplace approximation):"]
+    for name, p in c["parameters"].items():
+        factor = f"  (x/ {np.exp(p['sigma_fit_space']):.2f})" if p["scale"] == "log" else ""
+        lines.append(f"  {p['section']}.{name:<24} {p['value']:10.4g} +- {p['sigma']:<9.3g} {p['unit']:<5}{factor}"
+                     f"  {p['doc']}")
+    names = list(c["parameters"])
+    lines.append("Correlations: " + "; ".join(f"{names[i]}/{names[j]} {c['correlation'][i][j]:+.2f}"
+                                             for i in range(len(names)) for j in range(i + 1, len(names))
+                                             if abs(c["correlation"][i][j]) >= 0.5) or "none above 0.5")
+    t = c["training"]
+    lines += ["", f"Training cells at the optimum: rms ln-error {t['rms_log']:.3f} (s = {t['s']:.3f}, {t['dof']} dof)"]
+    lines += [_cell_line(x) for x in t["cells"]]
+    v = c.get("validation")
+    if v:
+        o = v["optimum"]
+        lines += ["", f"Validation cells (never seen by the fit): {o['within']}/{o['cells']} within +-40% "
+                      f"({o['independent_within']}/{o['independent_cells']} not repeating a training cell), "
+                      f"rms ln-error {o['rms_log']:.3f}"]
+        lines += [_cell_line(x) for x in v["cells"] if not x["within"]] or ["  (every validation cell within)"]
+        lines += ["", "What each parameter does to the validation error (others at the optimum):",
+                  f"  {'parameter':<24} {'-1 sigma':>22} {'optimum':>16} {'+1 sigma':>22}"]
+        for name, e in v["by_parameter"].items():
+            lo, hi = e["values"]
+            lines.append(f"  {name:<24} {_effect(lo, e['minus']):>22} {_effect(c['parameters'][name]['value'], o):>16}"
+                         f" {_effect(hi, e['plus']):>22}")
+        lines.append("  (value: rms ln-error, cells within +-40%)")
+    lines += ["", "For scenarios/prototype.toml:"]
+    for section in ("machine", "sensor"):
+        lines.append(f"  [{section}]")
+        for name, p in c["parameters"].items():
+            if p["section"] == section:
+                lines.append(f"  {name} = {p['value']:.4g}    # +- {p['sigma']:.2g} {p['unit']}")
+    return "\n".join(lines)
+
+
+def _cell_line(x: dict) -> str:
+    flag = "" if x["within"] else "  <- outside +-40%"
+    return (f"  Table {x['table']:>4} {str(x['delay_ms']) + ' ms|' + str(x['interval_cycles']):>11} {x['method']:>9}"
+            f"  ours {x['ours_um']:7.2f}  hardware {x['published_um']:7.2f}  {x['diff_pct']:+5.0f}%{flag}")
+
+
+def _effect(value: float, summary: dict) -> str:
+    return f"{value:.3g}: {summary['rms_log']:.3f}, {summary['within']}/{summary['cells']}"
+
+
+def add_arguments(q, scenario_args) -> None:
+    q.add_argument("--out", default="results/calibrate-twin", metavar="DIR")
+    q.add_argument("--workers", type=int, default=2)
+    q.add_argument("--duration-s", type=float, default=FIT_DURATION_S,
+                   help=f"simulated time per cell (default {FIT_DURATION_S:g}; twin reproduce uses {DEFAULT_DURATION_S:g})")
+    q.add_argument("--max-nfev", type=int, default=30, help="most fit evaluations (each: one Jacobian batch too)")
+    q.add_argument("--start", choices=("fixed", "prototype"), default="fixed",
+                   help="fixed: the documented start; prototype: scenarios/prototype.toml's values")
+    q.add_argument("--no-validation", action="store_true", help="skip the validation runs")
+
+
+def run_command(args) -> int:
+    from ...errors import UsageError  # noqa: PLC0415
+    from ...paths import check_writable  # noqa: PLC0415
+    if args.duration_s <= 1.0:
+        raise UsageError(f"--duration-s {args.duration_s:g}: must exceed the prototype's 1 s warm-up")
+    if args.max_nfev < 1 or args.workers < 1:
+        raise UsageError("--max-nfev and --workers must be at least 1")
+    check_writable(Path(args.out), "--out")
+    c = calibrate(args.out, args.workers, args.duration_s, args.max_nfev, not args.no_validation, args.start,
+                  stream=sys.stderr)
+    print(format_calibration(c))
+    print(f"\nwrote {Path(args.out) / 'calibration.json'} and report.txt")
+    return 0

@@ -1,0 +1,175 @@
+"""The fit: training cells -> parameters with uncertainties (and the validation's view of them).
+
+**Why least squares in log space, and what its uncertainty means.**  The hardware's
+published errors scatter by a *fraction* from run to run: the same set-up printed in two
+tables differs by 15-20 % (0 ms | 0: 17.03 and 14.20 um; 0 | 50: 23.52 and 20.19; 0 | 100:
+25.93 and 31.64, all three pairs inside the training tables), and a 15 um cell and an 85 um
+cell are measured no better than each other in relative terms.  So each residual is
+ln(ours / published), and minimising their squares is the maximum-likelihood fit under
+log-normal scatter.  With flat priors inside the bounds the posterior near the optimum is
+Gaussian with covariance s^2 (J^T J)^-1 (the Laplace approximation of a Bayesian fit; J the
+Jacobian of the residuals, s^2 their variance per degree of freedom, which carries the
+model's own misfit as well as the hardware's scatter).  A full sampler would need
+thousands of 20-cell evaluations (hours on two cores); the Laplace form needs one Jacobian.
+
+**Finite differences.**  Sticking friction makes the errors rough on a fine scale, so the
+Jacobian is taken by forward differences with wide steps (:attr:`Parameter.step`: 15-20 %
+for the friction terms, 0.5 um of noise, 1 ms of latency), all perturbed points of one
+Jacobian run as one batch on the engine's pool, and the covariance at the optimum by
+central differences.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..reproduce.cases import DIVERGED_UM, Case, canonical_method, freeze_overrides, run_cases
+from ..reproduce.published import TRAINING_TABLES, published_rows
+from .parameters import PARAMETERS, bounds, to_overrides
+
+__all__ = ["Evaluator", "FitResult", "fit", "cell_residuals", "covariance", "FIT_DURATION_S"]
+
+#: simulated time per cell during the fit: the 20 s `twin reproduce` runs.  Shorter cells
+#: looked cheaper and were wrong: a first fit at 6 s (one period after the warm-up) put the
+#: third-order extrapolation at 0 ms | 50 at 25 um, and at 20 s that set-up reached 89 um
+#: (a residual loop that grows slowly is only seen over several periods)
+FIT_DURATION_S = 20.0
+
+
+def cell_residuals(rows: list, results: dict) -> np.ndarray:
+    """ln(ours / published) per row; a diverged run counts as :data:`DIVERGED_UM`."""
+    out = []
+    for r in rows:
+        res = results[(r["delay_ms"], r["interval_cycles"], canonical_method(r["method"]))]
+        ours = res["rms_um"] if res["status"] == "ok" else DIVERGED_UM
+        out.append(np.log(ours / r["published_um"]))
+    return np.array(out)
+
+
+class Evaluator:
+    """Runs a set of hardware cells for many parameter vectors, in batches, and remembers them.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Published hardware rows (:func:`~twin.analyses.reproduce.published.published_rows`).
+    duration_s : float
+    workers : int
+    log : callable, optional
+        ``log(text)`` after every batch.
+    """
+
+    def __init__(self, rows: list, duration_s: float = FIT_DURATION_S, workers: int = 2, log=None):
+        self.rows = rows
+        self.duration_s = float(duration_s)
+        self.workers = workers
+        self.log = log
+        self.keys = sorted({(r["delay_ms"], r["interval_cycles"], canonical_method(r["method"])) for r in rows})
+        self.memo: dict = {}
+        self.n_runs = 0
+
+    def _cases(self, frozen) -> list:
+        return [Case(d, i, m, self.duration_s, "recording", None, "hw", False, frozen) for d, i, m in self.keys]
+
+    def results(self, xs) -> list[dict]:
+        """``{(delay, interval, method): result}`` per fit-space vector; new vectors run in one batch."""
+        frozen = [freeze_overrides(to_overrides(x)) for x in xs]
+        todo = [c for f in dict.fromkeys(frozen) if f not in self.memo for c in self._cases(f)]
+        if todo:
+            done = run_cases(todo, self.workers)
+            self.n_runs += len(done)
+            for case, res in done.items():
+                self.memo.setdefault(case.overrides, {})[case.key] = res
+            if self.log:
+                self.log(f"  ran {len(todo)} cells for {len(set(c.overrides for c in todo))} parameter sets")
+        return [self.memo[f] for f in frozen]
+
+    def residuals(self, xs) -> list[np.ndarray]:
+        return [cell_residuals(self.rows, res) for res in self.results(xs)]
+
+
+@dataclass
+class FitResult:
+    x: np.ndarray                 # fit space
+    values: dict                  # name -> value (key units)
+    sigma: dict                   # name -> 1-sigma (key units, delta method)
+    sigma_fit: np.ndarray         # fit space
+    correlation: np.ndarray
+    residuals: np.ndarray         # ln(ours / published) per training row at the optimum
+    rms_log: float
+    s: float                      # residual standard deviation per degree of freedom
+    dof: int
+    nfev: int
+    n_runs: int
+    status: str
+    training_rows: list = field(default_factory=list)
+    results: dict = field(default_factory=dict)   # the optimum's runs
+
+
+def covariance(evaluator: Evaluator, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, int]:
+    """(covariance in the fit space, Jacobian, s, dof) at ``x`` by central differences."""
+    lo, hi = bounds()
+    steps = np.array([p.step for p in PARAMETERS])
+    plus, minus = [], []
+    for i, h in enumerate(steps):
+        e = np.zeros_like(x)
+        e[i] = h
+        plus.append(np.minimum(x + e, hi))
+        minus.append(np.maximum(x - e, lo))
+    r0, *rest = evaluator.residuals([x] + plus + minus)
+    n = len(PARAMETERS)
+    jac = np.column_stack([(rest[i] - rest[n + i]) / (plus[i][i] - minus[i][i]) for i in range(n)])
+    dof = max(len(r0) - n, 1)
+    s = float(np.sqrt(np.sum(r0 ** 2) / dof))
+    cov = s ** 2 * np.linalg.pinv(jac.T @ jac)
+    return cov, jac, s, dof
+
+
+def fit(x0=None, workers: int = 2, duration_s: float = FIT_DURATION_S, max_nfev: int = 30, log=None,
+        tables=TRAINING_TABLES, evaluator=None) -> FitResult:
+    """Least-squares fit of :data:`PARAMETERS` to the hardware cells of ``tables`` (the training set).
+
+    ``evaluator``: anything with ``rows``, ``residuals(xs)``, ``results(xs)`` and ``n_runs``
+    (default: an :class:`Evaluator` running the twin).
+    """
+    from scipy.optimize import least_squares  # noqa: PLC0415
+    from .parameters import start_vector, to_values  # noqa: PLC0415
+    ev = evaluator or Evaluator(published_rows(list(tables), "hw"), duration_s, workers, log)
+    rows = ev.rows
+    lo, hi = bounds()
+    x0 = start_vector() if x0 is None else np.clip(np.asarray(x0, dtype=float), lo, hi)
+    steps = np.array([p.step for p in PARAMETERS])
+
+    def fun(x):
+        r = ev.residuals([x])[0]
+        if log:
+            log(f"  {_describe(x)}: rms ln-error {np.sqrt(np.mean(r ** 2)):.3f}")
+        return r
+
+    def jac(x, *_):
+        # forward differences, stepping inwards at an upper bound, every point in one batch
+        pts = []
+        for i, h in enumerate(steps):
+            e = np.zeros_like(x)
+            e[i] = h if x[i] + h <= hi[i] else -h
+            pts.append(x + e)
+        r0, *rs = ev.residuals([x] + pts)
+        return np.column_stack([(r - r0) / (p[i] - x[i]) for i, (r, p) in enumerate(zip(rs, pts))])
+
+    sol = least_squares(fun, x0, jac=jac, bounds=(lo, hi), x_scale=steps, max_nfev=max_nfev,
+                        diff_step=None, xtol=0.02, ftol=1e-3)
+    cov, _, s, dof = covariance(ev, sol.x)
+    sig_fit = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    corr = cov / np.outer(np.where(sig_fit > 0, sig_fit, 1), np.where(sig_fit > 0, sig_fit, 1))
+    values = to_values(sol.x)
+    sigma = {p.name: (values[p.name] * sig if p.scale == "log" else sig) for p, sig in zip(PARAMETERS, sig_fit)}
+    r = ev.residuals([sol.x])[0]
+    return FitResult(sol.x, values, sigma, sig_fit, corr, r, float(np.sqrt(np.mean(r ** 2))), s, dof, sol.nfev,
+                     ev.n_runs, sol.message, rows, ev.results([sol.x])[0])
+
+
+def _describe(x) -> str:
+    from .parameters import to_values  # noqa: PLC0415
+    return ", ".join(f"{k} {v:.4g}" for k, v in to_values(x).items())
