@@ -20,13 +20,15 @@ Examples
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from .errors import ScenarioError
+from .scenario_values import FRICTION_PRESETS, check_value
+from .scenario_text import toml_text
+from .toolpath import check_toolpath_file
 
 __all__ = [
     "Scenario",
@@ -36,17 +38,23 @@ __all__ = [
     "SensorConfig",
     "ControllerConfig",
     "PlantConfig",
+    "DriveConfig",
+    "AxesConfig",
     "SCENARIO_DIR",
     "load_scenario",
     "list_scenarios",
     "resolve_scenario_path",
     "parse_override",
+    "VISION_FAULT_KEYS",
+    "no_vision_faults",
+    "axis_pair",
 ]
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
-FRICTION_PRESETS = ("dry", "light", "medium", "heavy")
 PATH_PREDICTIONS = ("zoh", "foh", "soh", "toh", "interp1", "interp2", "interp3")
+#: the ``[sensor]`` keys that inject vision faults (their defaults mean none)
+VISION_FAULT_KEYS = ("drop_probability", "delay_jitter_ms", "outlier_probability", "outlier_um", "blackouts")
 
 
 def _f(default, lo=None, hi=None, doc=""):
@@ -57,6 +65,19 @@ def _c(default, choices, doc=""):
     return field(default=default, metadata={"choices": tuple(choices), "doc": doc})
 
 
+def _axes(default, lo=None, hi=None, doc=""):
+    """A number for both axes, or ``[x, y]``: kept as written (a float or a list of two)."""
+    return field(default=default, metadata={"range": (lo, hi), "per_axis": True,
+                                            "doc": doc + " (one number: both axes; [x, y]: per axis)"})
+
+
+def axis_pair(value) -> tuple[float, float]:
+    """``(x, y)`` of a per-axis key's value: one number means both axes."""
+    if isinstance(value, (list, tuple)):
+        return float(value[0]), float(value[1])
+    return float(value), float(value)
+
+
 @dataclass
 class RunConfig:
     duration_s: float = _f(10.0, 0.01, 3600.0, "simulated time")
@@ -64,11 +85,15 @@ class RunConfig:
     seed: int = _f(0, 0, 2**32 - 1, "seed of every random stream in the run")
     warmup_s: float = _f(1.0, 0.0, 3600.0, "start-up excluded from the RMS metrics")
     summary: str = field(default="", metadata={"doc": "one line shown by `twin list`"})
+    name: str = field(default="", metadata={"doc": "the scenario's name in outputs (empty: the file's name)"})
 
 
 @dataclass
 class TrajectoryConfig:
-    kind: str = _c("sine", ("sine", "circle", "ramp", "random", "hold"))
+    kind: str = _c("sine", ("sine", "circle", "ramp", "random", "hold", "file"))
+    direction: str = _c("ccw", ("ccw", "cw"), "circle: counter-clockwise or clockwise (seen from +z, y up)")
+    lead_in_deg: float = _f(0.0, 0.0, 720.0, "circle: arc run before the start point at the bottom of the "
+                            "circle (the ISO 230-4 lead-in; the circle passes the bottom after it)")
     amplitude_mm: float = _f(1.0, 0.0, 50.0, "sine/ramp/random amplitude (half peak-to-peak)")
     frequency_hz: float = _f(0.2, 0.0, 50.0, "sine/ramp frequency, circle revolutions per second")
     radius_mm: float = _f(10.0, 0.0, 50.0, "circle radius")
@@ -77,15 +102,24 @@ class TrajectoryConfig:
                             metadata={"length": 2, "range": (-50.0, 50.0), "doc": "centre [x, y]"})
     bandwidth_hz: float = _f(0.5, 0.01, 50.0, "random: highest frequency present")
     corner_s: float = _f(0.1, 0.0, 10.0, "ramp: rounding of the reversals")
+    path: str = field(default="", metadata={
+        "doc": "file: a CSV (t_s, x_mm, y_mm) or a G-code program (.nc/.ngc/.gcode/.tap: G0-G3, F in mm/min); "
+               "relative to the scenario file, or to the working folder in --set"})
+    rapid_mm_min: float = _f(1500.0, 1.0, 1e6, "file: G0 traverse rate")
+    max_feed_mm_min: float = _f(1500.0, 1.0, 1e6, "file: the axes' feed limit (F above it is clipped)")
+    acceleration_mm_s2: float = _f(200.0, 0.1, 1e6, "file: path acceleration limit (also centripetal on arcs)")
+    junction_deviation_mm: float = _f(0.01, 0.0, 10.0,
+                                      "file: corner blending: how far a corner's arc may cut it (0: exact stop)")
 
 
 @dataclass
 class MachineConfig:
     squareness_urad: float = _f(0.0, -20000.0, 20000.0, "Y guideway tilt towards -X (Sxy)")
-    lead_error_um: float = _f(0.0, -2000.0, 2000.0, "cumulative lead error over the travel")
+    lead_error_um: float = _axes(0.0, -2000.0, 2000.0, "cumulative lead error over the travel")
     periodic_lead_error_um: float = _f(0.0, 0.0, 100.0, "once-per-revolution lead error, amplitude (screw wobble)")
-    straightness_um: float = _f(0.0, -2000.0, 2000.0, "guideway bow over the travel (both axes)")
-    backlash_um: float = _f(0.0, 0.0, 2000.0, "screw/nut play, full width")
+    straightness_um: float = _axes(0.0, -2000.0, 2000.0, "guideway bow over the travel: x = the X axis' "
+                                   "deviation along y, y = the Y axis' deviation along x")
+    backlash_um: float = _axes(0.0, 0.0, 2000.0, "screw/nut play, full width")
     thermal_growth_ppm: float = _f(0.0, -1000.0, 1000.0, "screw growth at the start")
     thermal_ramp_ppm_per_s: float = _f(0.0, -100.0, 100.0, "screw growth rate during the run")
     friction: str = _c("light", FRICTION_PRESETS, "lubrication state (App. F)")
@@ -100,7 +134,8 @@ class MachineConfig:
     drive_offset_v: float = _f(0.0, -2.0, 2.0, "amplifier offset voltage (both axes)")
     actuation_delay_ms: float = _f(0.0, 0.0, 50.0, "drive latency: from the controller's output to the motor "
                                    "voltage (I/O scan, amplifier), beyond the physics' own")
-    travel_mm: float = _f(100.0, 10.0, 120.0, "travel of each axis (lead/straightness span)")
+    travel_mm: float = _f(100.0, 10.0, 116.0, "travel of each axis (lead/straightness span); the soft "
+                          "limits are +-travel/2, at least 2 mm inside the end stops at +-60 mm")
 
 
 @dataclass
@@ -124,15 +159,27 @@ class SensorConfig:
     display_refresh_hz: float = _f(60.0, 1.0, 1000.0, "LCD refresh rate")
     target: str = _c("disc", ("disc", "ring", "cross"), "target shape drawn on the LCD")
     target_radius_px: float = _f(6.0, 1.0, 60.0, "target radius in LCD pixels")
+    # vision faults (camera and emulated alike; the encoder path has none)
+    drop_probability: float = _f(0.0, 0.0, 1.0, "probability that a measurement is lost on its way (never released)")
+    delay_jitter_ms: float = _f(0.0, 0.0, 5000.0, "each measurement's delay varies uniformly within +- this "
+                                "(then measurements may arrive out of order)")
+    outlier_probability: float = _f(0.0, 0.0, 1.0, "probability that a measurement is an outlier")
+    outlier_um: float = _f(200.0, 0.0, 100000.0, "an outlier's error: this far off, in a random direction")
+    blackouts: list = field(default_factory=list, metadata={
+        "doc": "[[t0_s, t1_s], ...]: target lost for every frame captured in [t0, t1)"})
 
 
 @dataclass
 class ControllerConfig:
-    kind: str = _c("pi", ("pi", "smith", "modified-smith"))
+    kind: str = _c("pi", ("pi", "smith", "modified-smith", "fusion"),
+                   "fusion: PI on the encoders + the tool offset learned from vision (twin.control.fusion)")
     path_prediction: str = _c("zoh", PATH_PREDICTIONS)
     corrector_gain: float = _f(0.0, 0.0, 1000.0, "model input corrector Kp2 (V/mm)")
     kc: float = _f(10.0, 0.0, 1000.0, "PI proportional gain (V/mm)")
     ti_s: float = _f(0.05, 1e-4, 100.0, "PI integral time")
+    axis_gain_scale: list = field(default_factory=lambda: [1.0, 1.0], metadata={
+        "length": 2, "range": (0.01, 100.0),
+        "doc": "[x, y] multiplier on each axis' PI gain (Kc and Kc / Ti alike): a servo mismatch; [1, 1] matched"})
     feedforward: bool = field(default=False, metadata={"doc": "velocity feedforward from the reference"})
     friction_feedforward: bool = field(default=False, metadata={
         "doc": "Coulomb friction feedforward: the model's friction voltage x sign of the reference velocity"})
@@ -146,11 +193,61 @@ class ControllerConfig:
     model_friction_scale: float = _f(1.0, 0.0, 10.0,
                                      "scale on the identified model's Coulomb friction: a model that has drifted "
                                      "from the plant since identification (1 = as identified)")
+    innovation_gate_um: float = _f(50.0, 0.0, 100000.0,
+                                   "vision: a measurement whose innovation (the jump of vision minus the encoder "
+                                   "at its capture from the last accepted one) exceeds this is rejected as an "
+                                   "outlier (0 = gate off)")
+    following_error_limit_um: float = _f(1000.0, 0.0, 100000.0,
+                                         "|reference - feedback| beyond this stops the run safely (0 = off)")
+    disagreement_limit_um: float = _f(1000.0, 0.0, 100000.0,
+                                      "vision against encoder + kinematics at the same capture: three valid "
+                                      "measurements in a row further apart than this stop the run (0 = off)")
+    compensation: str = field(default="", metadata={
+        "doc": "a compensation table (compensation.json from `twin calibrate`) applied to the encoder path "
+               "(pi on sensor.kind = 'encoder'), or the fusion's starting map; the Smith predictors do not use "
+               "it; '' for none"})
+    map_spacing_mm: float = _f(2.5, 0.1, 100.0, "fusion: knot spacing of the learned pitch and cross tables")
+    drift_um_per_sqrt_s: float = _f(0.05, 0.0, 100.0, "fusion: random-walk intensity of the offset beyond its "
+                                    "learned rate of drift (thermal)")
+    gate_sigma: float = _f(5.0, 1.0, 1e6, "fusion: innovation gate, standard deviations")
+    reversal_compensation: bool = field(default=True, metadata={
+        "doc": "fusion / compensation: drive through the lost motion and switch the friction feedforward at each "
+               "reversal of the a priori reference"})
+    traverse_ms: float = _f(30.0, 2.0, 1000.0, "reversal compensation: time the nut takes to cross the play")
+    reversal_learning_v_per_mm: float = _f(2.0, 0.0, 100.0, "reversal compensation: learning gain per pass "
+                                           "(iterative learning of the feedforward around each reversal; 0 = off)")
 
 
 @dataclass
 class PlantConfig:
     kind: str = _c("mujoco", ("mujoco", "transfer-function"))
+
+
+@dataclass
+class DriveConfig:
+    """Motor + screw of each axis (both alike: the predictors hold one model for both)."""
+
+    lead_mm: float = _f(2.0, 0.1, 100.0, "screw lead, mm per revolution")
+    torque_constant_nm_per_a: float = _f(0.064, 1e-4, 10.0, "motor torque constant Kt")
+    back_emf_v_s_per_rad: float = _f(-1.0, -1.0, 10.0, "back-EMF constant Ke (-1: equal to Kt, as in SI units)")
+    resistance_ohm: float = _f(4.0, 0.01, 1000.0, "armature resistance (inductance neglected)")
+    rotor_inertia_kg_m2: float = _f(2.5e-5, 1e-8, 1.0, "rotor + screw + coupling inertia")
+    viscous_nm_s_per_rad: float = _f(2.4e-4, 0.0, 1.0, "bearing viscous loss")
+    voltage_limit_v: float = _f(10.0, 0.1, 1000.0, "amplifier output limit (the PI clips at it too)")
+    nut_friction_scale: float = _f(1.0, 0.0, 100.0, "screw/nut Coulomb friction over the machine.friction "
+                                   "preset's (e.g. a preloaded ballscrew nut's drag torque over a greased leadscrew's)")
+
+
+@dataclass
+class AxesConfig:
+    """What moves on each guideway, [x, y]: X carries the whole Y axis as well."""
+
+    carriage_mass_kg: list = field(default_factory=lambda: [2.0, 1.5], metadata={
+        "length": 2, "range": (0.01, 1000.0), "doc": "carriage plate masses [x, y] (the Y stack rides on X)"})
+    guideway_friction_n: list = field(default_factory=lambda: [1.0, 1.0], metadata={
+        "length": 2, "range": (0.0, 1000.0), "doc": "guideway Coulomb friction [x, y]"})
+    guideway_viscous_n_s_per_m: list = field(default_factory=lambda: [2.0, 2.0], metadata={
+        "length": 2, "range": (0.0, 1e5), "doc": "guideway viscous friction [x, y]"})
 
 
 SECTIONS = {
@@ -160,6 +257,8 @@ SECTIONS = {
     "sensor": SensorConfig,
     "controller": ControllerConfig,
     "plant": PlantConfig,
+    "drive": DriveConfig,
+    "axes": AxesConfig,
 }
 
 
@@ -174,6 +273,8 @@ class Scenario:
     sensor: SensorConfig = field(default_factory=SensorConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
+    drive: DriveConfig = field(default_factory=DriveConfig)
+    axes: AxesConfig = field(default_factory=AxesConfig)
 
     @property
     def control_period_s(self) -> float:
@@ -195,13 +296,27 @@ class Scenario:
     @property
     def controller_label(self) -> str:
         c = self.controller
+        table = "+compensation" if c.compensation else ""
         if c.kind == "pi":
-            return "pi"
+            return "pi" + table
+        if c.kind == "fusion":
+            return "fusion" + table + ("" if c.reversal_compensation else "/no-reversal-compensation")
         label = f"{c.kind}/{c.path_prediction}"
         return label + ("+corrector" if c.corrector_gain > 0 else "")
 
     def to_dict(self) -> dict:
         return {k: dataclasses.asdict(getattr(self, k)) for k in SECTIONS}
+
+    def to_toml(self, header: str = "") -> str:
+        """The resolved scenario as TOML, every key (overrides applied), ``header`` as comments.
+
+        ``load_scenario`` of the text gives this scenario back, name included.
+
+        >>> s = load_scenario("default", ["sensor.delay_ms=100"])
+        >>> "delay_ms = 100.0" in s.to_toml()
+        True
+        """
+        return toml_text(self.to_dict(), header)
 
     def replace(self, **sections_overrides: dict) -> "Scenario":
         """A copy with some keys changed: ``s.replace(sensor={"delay_ms": 100})``."""
@@ -213,6 +328,12 @@ class Scenario:
         return _build(raw, self.name, source="replace()")
 
 
+def no_vision_faults() -> dict:
+    """``[sensor]`` keys that switch every vision fault off (for ``Scenario.replace``)."""
+    defaults = SensorConfig()
+    return {k: getattr(defaults, k) for k in VISION_FAULT_KEYS}
+
+
 def list_scenarios() -> list[tuple[str, str]]:
     """(name, summary) of every scenario file under ``scenarios/``."""
     out = []
@@ -220,7 +341,7 @@ def list_scenarios() -> list[tuple[str, str]]:
         try:
             data = tomllib.loads(path.read_text())
             summary = data.get("run", {}).get("summary", "")
-        except (OSError, tomllib.TOMLDecodeError) as exc:  # pragma: no cover - shown, not fatal
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:  # pragma: no cover - shown, not fatal
             summary = f"(unreadable: {exc})"
         out.append((path.stem, summary))
     return out
@@ -228,6 +349,8 @@ def list_scenarios() -> list[tuple[str, str]]:
 
 def resolve_scenario_path(name_or_path: str) -> Path:
     p = Path(name_or_path)
+    if p.is_dir():
+        raise ScenarioError(f"scenario {name_or_path} is a folder: give a .toml file in it or a name from `twin list`")
     if p.suffix == ".toml" or p.exists():
         if not p.is_file():
             raise ScenarioError(f"scenario file not found: {name_or_path} (give a .toml path or a name from `twin list`)")
@@ -239,14 +362,17 @@ def resolve_scenario_path(name_or_path: str) -> Path:
     raise ScenarioError(f"unknown scenario '{name_or_path}': use a .toml path or one of: {names}")
 
 
-def parse_override(text: str) -> tuple[str, str, Any]:
-    """``"sensor.delay_ms=100"`` -> ``("sensor", "delay_ms", 100)``; the value is TOML."""
+def parse_override(text: str, flag: str = "--set") -> tuple[str, str, Any]:
+    """``"sensor.delay_ms=100"`` -> ``("sensor", "delay_ms", 100)``; the value is TOML.
+
+    ``flag`` names the option the text came from in error messages (``--grid`` too).
+    """
     if "=" not in text:
-        raise ScenarioError(f"--set '{text}': expected KEY=VALUE, e.g. --set sensor.delay_ms=100")
+        raise ScenarioError(f"{flag} '{text}': expected KEY=VALUE, e.g. {flag} sensor.delay_ms=100")
     key, _, value = text.partition("=")
     key = key.strip()
     if key.count(".") != 1:
-        raise ScenarioError(f"--set '{text}': the key must be section.name, e.g. sensor.delay_ms")
+        raise ScenarioError(f"{flag} '{text}': the key must be section.name, e.g. sensor.delay_ms")
     section, name = key.split(".")
     try:
         parsed = tomllib.loads(f"v = {value.strip()}")["v"]
@@ -255,7 +381,7 @@ def parse_override(text: str) -> tuple[str, str, Any]:
         if value.strip().replace("-", "").replace("_", "").replace(".", "").isalnum():
             parsed = value.strip()
         else:
-            raise ScenarioError(f"--set '{text}': the value is not TOML (strings need quotes: \"smith\")") from None
+            raise ScenarioError(f"{flag} '{text}': the value is not TOML (strings need quotes: \"smith\")") from None
     return section, name, parsed
 
 
@@ -266,13 +392,19 @@ def load_scenario(name_or_path: str = "default", overrides: list[str] | tuple = 
     else:
         path = resolve_scenario_path(name_or_path)
         try:
-            raw = tomllib.loads(path.read_text())
+            raw = tomllib.loads(path.read_text(encoding="utf-8"))
         except OSError as exc:
             raise ScenarioError(f"cannot read scenario file {path}: {exc.strerror}") from None
+        except UnicodeDecodeError as exc:
+            raise ScenarioError(f"{path}: not UTF-8 text (byte {exc.start}); TOML files are UTF-8: "
+                                "save it as UTF-8") from None
         except tomllib.TOMLDecodeError as exc:
             raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
         name, source = path.stem, path.name
     raw = {k: dict(v) if isinstance(v, dict) else v for k, v in raw.items()}
+    if source != "defaults" and isinstance(raw.get("trajectory"), dict) and isinstance(raw["trajectory"].get("path"), str):
+        # a part program named in a scenario file sits beside it (an absolute path stays as it is)
+        raw["trajectory"]["path"] = str(path.parent / raw["trajectory"]["path"]) if raw["trajectory"]["path"] else ""
     for text in overrides:
         section, key, value = parse_override(text)
         if section not in SECTIONS:
@@ -296,81 +428,17 @@ def _build(raw: dict, name: str, source: str) -> Scenario:
             if key not in fields:
                 allowed = ", ".join(fields)
                 raise ScenarioError(f"unknown key {sec}.{key} ({source}); allowed in [{sec}]: {allowed}")
-            kwargs[key] = _check(f"{sec}.{key}", fields[key], value)
+            kwargs[key] = check_value(f"{sec}.{key}", fields[key], value)
         sections[sec] = cls(**kwargs)
-    scenario = Scenario(name=name, **sections)
+    sections["run"].name = sections["run"].name or name      # the name travels with the keys (to_toml)
+    scenario = Scenario(name=sections["run"].name, **sections)
     _check_consistency(scenario)
     return scenario
 
 
-def _type_name(t) -> str:
-    return {float: "a number", int: "an integer", str: "a string", bool: "true or false", list: "a list"}[t]
-
-
-def _check(key: str, f: dataclasses.Field, value):
-    default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-    kind = type(default)
-    meta = f.metadata
-    if kind is bool:
-        if not isinstance(value, bool):
-            raise ScenarioError(f"{key} = {value!r}: expected true or false")
-        return value
-    if kind in (int, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ScenarioError(f"{key} = {value!r}: expected {_type_name(kind)}")
-        if kind is int and isinstance(value, float):
-            if not value.is_integer():
-                raise ScenarioError(f"{key} = {value!r}: expected an integer")
-            value = int(value)
-        value = kind(value)
-        _check_range(key, value, meta.get("range"))
-        return value
-    if kind is str:
-        if not isinstance(value, str):
-            raise ScenarioError(f"{key} = {value!r}: expected a string")
-        choices = meta.get("choices")
-        if choices and value not in choices:
-            raise ScenarioError(f"{key} = {value!r}: allowed values are {', '.join(map(repr, choices))}")
-        return value
-    if kind is list:
-        if not isinstance(value, list):
-            raise ScenarioError(f"{key} = {value!r}: expected a list")
-        if key == "machine.friction_schedule":
-            return _check_schedule(key, value)
-        n = meta.get("length")
-        if n is not None and len(value) != n:
-            raise ScenarioError(f"{key} = {value!r}: expected a list of {n} numbers")
-        out = []
-        for v in value:
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise ScenarioError(f"{key} = {value!r}: expected a list of numbers")
-            _check_range(key, float(v), meta.get("range"))
-            out.append(float(v))
-        return out
-    raise AssertionError(f"unhandled field type for {key}")  # pragma: no cover
-
-
-def _check_range(key, value, rng):
-    if isinstance(value, float) and not math.isfinite(value):
-        raise ScenarioError(f"{key} = {value!r}: expected a finite number")
-    if not rng:
-        return
-    lo, hi = rng
-    if (lo is not None and value < lo) or (hi is not None and value > hi):
-        raise ScenarioError(f"{key} = {value!r} is out of range: allowed {lo} to {hi}")
-
-
-def _check_schedule(key, value):
-    out = []
-    for item in value:
-        if (not isinstance(item, list) or len(item) != 2 or isinstance(item[0], bool)
-                or not isinstance(item[0], (int, float)) or item[1] not in FRICTION_PRESETS):
-            raise ScenarioError(f"{key}: each entry must be [t_s, preset] with preset one of {', '.join(FRICTION_PRESETS)}")
-        out.append([float(item[0]), item[1]])
-    return sorted(out)
-
-
 def _check_consistency(s: Scenario):
+    if s.trajectory.kind == "file":
+        s.trajectory.path = check_toolpath_file(s.trajectory.path)     # made absolute
     c = s.controller
     linear = c.model in ("eq5.1", "eq5.3", "identified-linear") or (
         c.model == "auto" and s.plant.kind == "transfer-function")
@@ -390,7 +458,28 @@ def _check_consistency(s: Scenario):
         raise ScenarioError(f"run.warmup_s = {s.run.warmup_s} must be shorter than run.duration_s = {s.run.duration_s}")
     if s.plant.kind == "transfer-function" and s.sensor.kind == "camera":
         raise ScenarioError("sensor.kind = 'camera' needs plant.kind = 'mujoco' (the transfer-function plant has no table to film)")
-    if s.controller.kind == "pi" and (s.controller.path_prediction != "zoh" or s.controller.corrector_gain > 0):
+    # (fusion ignores the predictors' keys: a Smith scenario runs under fusion with one --set)
+    if c.kind == "pi" and (c.path_prediction != "zoh" or c.corrector_gain > 0):
         raise ScenarioError("controller.path_prediction / corrector_gain need controller.kind = 'smith' or 'modified-smith'")
+    if c.kind == "fusion" and s.sensor.kind == "encoder":
+        raise ScenarioError("controller.kind = 'fusion' learns from vision: set sensor.kind = 'camera' or 'emulated'")
+    if c.compensation:
+        # a Smith scenario may carry a table for the set-ups that use one (twin compare's
+        # encoder-pi+compensation, fusion+compensation); PI on vision would contradict it
+        if c.kind == "pi" and s.sensor.kind != "encoder":
+            raise ScenarioError(f"controller.compensation applies to the encoder path (controller.kind = 'pi' with "
+                                f"sensor.kind = 'encoder') or to controller.kind = 'fusion', not to PI on "
+                                f"sensor.kind = '{s.sensor.kind}'")
+        if not Path(c.compensation).is_file():
+            raise ScenarioError(f"controller.compensation = {c.compensation!r}: file not found (write one with "
+                                f"`twin calibrate SCENARIO --out DIR`, then give DIR/compensation.json)")
+        c.compensation = str(Path(c.compensation).resolve())     # made absolute: scenario.toml replays anywhere
+    faults = [k for k in VISION_FAULT_KEYS if k != "outlier_um" and getattr(s.sensor, k)]
+    if s.sensor.kind == "encoder" and faults:
+        raise ScenarioError(f"sensor.{faults[0]} is a vision fault, but sensor.kind = 'encoder' has no vision: "
+                            "use sensor.kind = \"camera\" or \"emulated\"")
+    t = s.trajectory
+    if t.kind != "circle" and (t.direction != "ccw" or t.lead_in_deg != 0.0):
+        raise ScenarioError(f"trajectory.direction / lead_in_deg are for trajectory.kind = 'circle' (here '{t.kind}')")
     if s.controller.kind == "smith" and (s.controller.path_prediction != "zoh"):
         raise ScenarioError("controller.kind = 'smith' holds the residual (zoh); use 'modified-smith' for path_prediction")

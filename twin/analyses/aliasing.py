@@ -137,8 +137,11 @@ def demo_scenario(base, frequency_hz: float = 7.0, interval_cycles: int | None =
     if controller:
         probe = base.replace(sensor={"kind": sensor.get("kind", base.sensor.kind)})
         ctrl = setup_overrides(controller, probe)["controller"]
-    return base.replace(run={"duration_s": float(duration_s), "warmup_s": min(1.0, 0.5 * duration_s)},
-                        trajectory=traj, sensor=sensor, controller=ctrl)
+    from ..sim.safety import sine_test_limit_um  # noqa: PLC0415
+    s = base.replace(run={"duration_s": float(duration_s), "warmup_s": min(1.0, 0.5 * duration_s)},
+                     trajectory=traj, sensor=sensor, controller=ctrl)
+    # a sine the loop cannot follow, on purpose: the following-error limit of a test signal
+    return s.replace(controller={"following_error_limit_um": sine_test_limit_um(s, s.trajectory.amplitude_mm)})
 
 
 def aliasing_demo(s, warmup_s: float | None = None) -> AliasingDemo:
@@ -259,11 +262,12 @@ def run_command(args) -> int:
         raise UsageError("--controller encoder-pi has no vision to alias; use vision-pi, smith or modified-smith/...")
     s = demo_scenario(base, args.frequency_hz, args.interval_cycles, args.delay_ms, args.duration_s, args.camera,
                       args.amplitude_mm, args.controller)
-    out = Path(args.out) if args.out else Path("results") / f"aliasing-{base.name}"
+    from ..sim.provenance import default_output_dir, write_provenance  # noqa: PLC0415
+    out = Path(args.out) if args.out else default_output_dir(base, "aliasing-")
     check_writable(out, "--out")
     warn_aliasing(s)
     d = aliasing_demo(s)
-    out.mkdir(parents=True, exist_ok=True)
+    write_provenance(out, base, args)
     print(format_demo(d))
     plot_aliasing(d, out / "aliasing.png")
     tmp = out / "aliasing.csv.tmp"

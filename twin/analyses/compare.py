@@ -6,14 +6,36 @@ A set-up is named like ``metrics.json``'s controller field, plus the sensor:
 - ``vision-pi``: PI on the held vision measurement (the scenario's sensor);
 - ``smith``: Smith predictor, ZOH residual, on vision;
 - ``modified-smith/interp2+corrector`` (any prediction, with or without ``+corrector``);
+- ``fusion``: PI on the encoders + the tool offset learned from the scenario's vision
+  (``fusion+compensation``: starting from the table below);
+- ``encoder-pi+compensation``: the encoder path with a compensation table: the scenario's
+  ``controller.compensation``, or one measured first by a ``twin calibrate`` pass (written
+  to the output folder);
 - any vision set-up + ``@continuous``: the same controller on emulated vision taken every
   cycle with no delay, the yardstick for what the camera's timing costs.
+
+On a circle the table adds the ISO 230-4 circular deviation G and hysteresis H of each
+set-up's last whole revolution (:mod:`twin.analyses.circular`): every set-up also runs the
+circle the other way round (``--one-direction`` leaves that out, and H with it), and the
+path panel shows the radial deviation in um on a polar ring scale instead of a magnified
+path.  Every table has the contour error (the distance from the path, normal to it).
+
+Every set-up's scenario is built and its reference checked against the travel and the
+LCD before the first runs.  The table gives each run's status: a set-up that was stopped
+safely (:mod:`twin.sim.safety`) shows ``safe-stop``, its time and reason in place of
+tracking figures, which it does not have; the lost and rejected vision measurements are
+counted beside.  ``@continuous`` vision and ``encoder-pi`` are fault-free.
+
+Besides the table and ``compare.png`` it writes ``learning.png`` (error per period of the
+reference: the learning curve) when the run holds two periods or more, and, when the
+scenario has ``sensor.blackouts``, prints how each set-up fares once vision is lost.
 """
 
 from __future__ import annotations
 
 import csv
 import json
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -21,16 +43,37 @@ import numpy as np
 from ..errors import UsageError
 from ..paths import atomic_write_text, check_writable
 from ..progress import cycle_progress
-from ..scenario import PATH_PREDICTIONS, Scenario, load_scenario
+from ..scenario import PATH_PREDICTIONS, Scenario, axis_pair, load_scenario, no_vision_faults
+from .learning import format_per_period, plot_learning, vision_loss_summary
 
-__all__ = ["setup_overrides", "compare", "format_table", "plot_compare", "DEFAULT_SETUPS",
+__all__ = ["setup_overrides", "parse_setups", "compare", "format_table", "plot_compare", "DEFAULT_SETUPS",
            "add_arguments", "run_command"]
 
-DEFAULT_SETUPS = ("encoder-pi", "vision-pi", "smith", "smith+corrector", "modified-smith/foh+corrector",
-                  "modified-smith/interp2+corrector")
+DEFAULT_SETUPS = ("encoder-pi", "encoder-pi+compensation", "vision-pi", "smith", "smith+corrector",
+                  "modified-smith/foh+corrector", "modified-smith/interp2+corrector", "fusion", "fusion+compensation")
 
 
 CONTINUOUS = "@continuous"
+TABLE = "+compensation"
+#: stands for the compensation table in a set-up's overrides until it is known (see compare)
+TABLE_TO_MEASURE = "<measured by a calibration pass>"
+
+#: the sensor keys that switch the vision faults off (the encoder path and @continuous have none)
+NO_FAULTS = no_vision_faults()
+
+
+def parse_setups(text: str | None) -> list[str]:
+    """``--controllers A,B,...`` -> the set-up names (default :data:`DEFAULT_SETUPS`); each once."""
+    if text is None:
+        return list(DEFAULT_SETUPS)
+    setups = [c.strip() for c in text.split(",")]
+    if not any(setups) or not all(setups):
+        raise UsageError(f"--controllers {text!r}: give set-up names separated by commas, e.g. "
+                         f"--controllers {','.join(DEFAULT_SETUPS[:3])} (leave it out for the defaults)")
+    twice = sorted({c for c in setups if setups.count(c) > 1})
+    if twice:
+        raise UsageError(f"--controllers: {', '.join(twice)} given twice (each set-up is one row: name it once)")
+    return setups
 
 
 def setup_overrides(name: str, s: Scenario) -> dict:
@@ -40,63 +83,185 @@ def setup_overrides(name: str, s: Scenario) -> dict:
         if base == "encoder-pi":
             raise UsageError(f"'{name}': {CONTINUOUS} is for vision set-ups; encoder-pi is already continuous")
         over = setup_overrides(base, s)
-        over["sensor"] = {"kind": "emulated", "delay_ms": 0.0, "interval_cycles": 1, "averaging": 1}
+        over["sensor"] = {"kind": "emulated", "delay_ms": 0.0, "interval_cycles": 1, "averaging": 1, **NO_FAULTS}
         return over
     vision_kind = s.sensor.kind if s.sensor.kind != "encoder" else "emulated"
     gain = s.controller.corrector_gain or 1.0
-    if name == "encoder-pi":
-        return {"sensor": {"kind": "encoder"}, "controller": {"kind": "pi", "path_prediction": "zoh", "corrector_gain": 0.0}}
+    table = s.controller.compensation or TABLE_TO_MEASURE
+    plain = {"path_prediction": "zoh", "corrector_gain": 0.0, "compensation": ""}
+    if name in ("encoder-pi", "encoder-pi" + TABLE):
+        return {"sensor": {"kind": "encoder", **NO_FAULTS},
+                "controller": {"kind": "pi", **plain, "compensation": table if name.endswith(TABLE) else ""}}
     if name == "vision-pi":
-        return {"sensor": {"kind": vision_kind}, "controller": {"kind": "pi", "path_prediction": "zoh", "corrector_gain": 0.0}}
+        return {"sensor": {"kind": vision_kind}, "controller": {"kind": "pi", **plain}}
+    if name in ("fusion", "fusion" + TABLE):
+        return {"sensor": {"kind": vision_kind},
+                "controller": {"kind": "fusion", **plain, "compensation": table if name.endswith(TABLE) else ""}}
     corrector = name.endswith("+corrector")
     base, _, rest = name.removesuffix("+corrector").partition("/")
     prediction = rest or "zoh"
     if base == "smith" and not rest:
         return {"sensor": {"kind": vision_kind},
-                "controller": {"kind": "smith", "path_prediction": "zoh", "corrector_gain": gain if corrector else 0.0}}
+                "controller": {"kind": "smith", **plain, "corrector_gain": gain if corrector else 0.0}}
     if base == "modified-smith" and prediction in PATH_PREDICTIONS:
         return {"sensor": {"kind": vision_kind},
-                "controller": {"kind": "modified-smith", "path_prediction": prediction,
+                "controller": {"kind": "modified-smith", **plain, "path_prediction": prediction,
                                "corrector_gain": gain if corrector else 0.0}}
-    raise UsageError(f"unknown controller set-up '{name}': use encoder-pi, vision-pi, smith[+corrector] or "
-                     f"modified-smith/PREDICTION[+corrector], each optionally {CONTINUOUS}, "
+    raise UsageError(f"unknown controller set-up '{name}': use encoder-pi[{TABLE}], vision-pi, smith[+corrector], "
+                     f"modified-smith/PREDICTION[+corrector] or fusion[{TABLE}], each optionally {CONTINUOUS}, "
                      f"with PREDICTION one of {', '.join(PATH_PREDICTIONS)}")
 
 
-def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None):
-    """Run every set-up; returns a list of (name, RunResult, metrics)."""
+def _needs_table(overrides: dict) -> bool:
+    return overrides.get("controller", {}).get("compensation") == TABLE_TO_MEASURE
+
+
+def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None, both_directions: bool = False,
+            table_path: Path | None = None):
+    """Run every set-up; returns a list of (name, RunResult, metrics).
+
+    On a circle each metrics dict gains ``"circle"``: G (and, with ``both_directions``,
+    where the set-up also runs the circle the other way, G bidirectional and H) of the
+    last whole revolution; None where the run holds less than one after its warm-up.
+
+    A ``+compensation`` set-up on a scenario without ``controller.compensation`` first
+    runs a calibration pass (``twin calibrate``) and writes its table to ``table_path``
+    (default a temporary folder); every other set-up is checked before it.
+    ``progress(name, i, n)`` gets i = -1 for that pass.
+    """
+    from ..sim.assembly import load_compensation  # noqa: PLC0415
     from ..sim.loop import simulate  # noqa: PLC0415
     from ..sim.metrics import compute_metrics  # noqa: PLC0415
-    runs = [(name, s.replace(**setup_overrides(name, s))) for name in setups]  # validate all first
+    from ..sim.safety import check_scenario  # noqa: PLC0415
+    from .circular.evaluation import reverse_direction  # noqa: PLC0415
+    circle = s.trajectory.kind == "circle"
+    overrides = [(name, setup_overrides(name, s)) for name in setups]   # names checked before any run
+
+    def check(group):
+        runs = [(name, s.replace(**o)) for name, o in group]
+        reverse = {name: sc.replace(trajectory={"direction": reverse_direction(sc.trajectory.direction)})
+                   for name, sc in runs} if circle and both_directions else {}
+        for name, sc in runs + list(reverse.items()):
+            try:
+                check_scenario(sc)
+                if sc.controller.compensation:
+                    load_compensation(sc.controller.compensation)
+            except UsageError as exc:
+                raise UsageError(f"set-up {name}: {exc}") from None
+        return runs, reverse
+
+    check([(n, o) for n, o in overrides if not _needs_table(o)])   # before the calibration pass
+    if any(_needs_table(o) for _, o in overrides):
+        from .calibrate import calibrate  # noqa: PLC0415
+        table, _, _ = calibrate(s, progress=progress("calibration pass", -1, len(setups)) if progress else None)
+        path = Path(table_path) if table_path else Path(tempfile.mkdtemp(prefix="twin-")) / "compensation.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(path, json.dumps(table.to_dict(), indent=2) + "\n")
+        for _, o in overrides:
+            if _needs_table(o):
+                o["controller"]["compensation"] = str(path)
+    runs, reverse = check(overrides)
+    total = len(runs) + len(reverse)
     out = []
     for i, (name, sc) in enumerate(runs):
-        r = simulate(sc, progress=progress(name, i, len(runs)) if progress else None)
-        out.append((name, r, compute_metrics(r)))
+        r = simulate(sc, progress=progress(name, i, total) if progress else None)
+        m = compute_metrics(r)
+        if circle:
+            back = None
+            if name in reverse:
+                label = f"{name} ({reverse[name].trajectory.direction})"
+                back = simulate(reverse[name], progress=progress(label, len(runs) + i, total) if progress else None)
+            m["circle"] = _circle_columns(r, back)
+        out.append((name, r, m))
+        if r.interrupted or (back is not None and back.interrupted if circle else False):
+            break                      # Ctrl-C: the set-ups done so far, this one marked interrupted
     return out
 
 
-def _cell(x: float, width: int) -> str:
-    return f"{x:{width}.2f}" if np.isfinite(x) else "-".rjust(width)
+def _circle_columns(r, back) -> dict | None:
+    """G / H of a circle run's last revolution, with the reverse run's when there is one;
+    None for a run that holds less than one revolution or has left the circle (diverged)."""
+    from .circular.evaluation import DIVERGED_SHARE, circle_figures, last_revolution  # noqa: PLC0415
+    if r.status != "ok" or (back is not None and back.status != "ok"):
+        return None                    # a stopped run has no circle to evaluate
+    traces = [t for t in (last_revolution(r), last_revolution(back) if back is not None else None) if t is not None]
+    radius = r.scenario.trajectory.radius_mm * 1e-3
+    if not traces or (back is not None and len(traces) < 2):
+        return None
+    for t in traces:
+        err = np.linalg.norm(t.xy_m - t.reference_m, axis=1)
+        if not np.all(np.isfinite(err)) or err.max() > DIVERGED_SHARE * radius:
+            return None
+    return circle_figures(traces, radius)
+
+
+def _g_h(m: dict) -> tuple[float, float]:
+    c = m.get("circle")
+    if not c:
+        return float("nan"), float("nan")
+    g = c["G_um"]["bidirectional"]
+    return g, (c["H_um"] if c["H_um"] is not None else float("nan"))
+
+
+def _cell(x, width: int) -> str:
+    return f"{x:{width}.2f}" if x is not None and np.isfinite(x) else "-".rjust(width)
+
+
+def _ratio(a, b) -> float:
+    return a / b if a is not None and b else float("nan")
+
+
+def _faults_cell(m: dict) -> str:
+    v = m["vision"]
+    if not v:
+        return "-"
+    return f"{v['lost'] + v['dropped']}/{v['rejected']}"
 
 
 def format_table(rows) -> str:
     """The comparison as text: one row per set-up, ratios to the encoder path and, where
-    the same controller also ran ``@continuous``, to continuous vision."""
+    the same controller also ran ``@continuous``, to continuous vision; the status of each
+    run, and its lost (or dropped) / rejected vision measurements."""
+    from ..sim.metrics import status_text  # noqa: PLC0415
     by_name = {n: m for n, _, m in rows}
     base = by_name.get("encoder-pi")
-    head = (f"{'controller set-up':48s}{'true RMS um':>12s}{'true max um':>12s}{'believed RMS':>13s}"
-            f"{'vision RMS':>11s}{'vs encoder':>11s}{'vs contin.':>11s}")
-    lines = [head, "-" * len(head)]
+    circle = any("circle" in m for _, _, m in rows)
+    head = (f"{'controller set-up':48s}{'true RMS um':>12s}{'true max um':>12s}{'contour RMS':>12s}"
+            f"{'contour max':>12s}{'believed RMS':>13s}{'vision RMS':>11s}{'vs encoder':>11s}{'vs contin.':>11s}"
+            + (f"{'G um':>9s}{'H um':>9s}" if circle else "") + f"{'lost/rej':>10s}  status")
+    lines = [head, "-" * (len(head) + 30)]
     for name, _, m in rows:
-        v = m["vision"]["rms_measurement_error_um"] if m["vision"] else float("nan")
-        ratio = m["rms_planar_error_um"] / base["rms_planar_error_um"] if base else float("nan")
+        v = m["vision"]["rms_measurement_error_um"] if m["vision"] else None
+        ratio = _ratio(m["rms_planar_error_um"], base["rms_planar_error_um"]) if base else float("nan")
         cont = by_name.get(name + CONTINUOUS)
-        vs_cont = m["rms_planar_error_um"] / cont["rms_planar_error_um"] if cont else float("nan")
-        believed = m["encoder_believed_rms_error_um"] if name == "encoder-pi" else float("nan")
+        vs_cont = _ratio(m["rms_planar_error_um"], cont["rms_planar_error_um"]) if cont else float("nan")
+        believed = m["encoder_believed_rms_error_um"] if name == "encoder-pi" else None
+        g, h = _g_h(m)
         lines.append(f"{name:48s}{_cell(m['rms_planar_error_um'], 12)}{_cell(m['max_planar_error_um'], 12)}"
-                     f"{_cell(believed, 13)}{_cell(v, 11)}{_cell(ratio, 11)}{_cell(vs_cont, 11)}")
-    lines.append("true = the tool point against the display; believed = what the encoder path thinks its error is")
+                     f"{_cell(m['rms_contour_error_um'], 12)}{_cell(m['max_contour_error_um'], 12)}"
+                     f"{_cell(believed, 13)}{_cell(v, 11)}{_cell(ratio, 11)}{_cell(vs_cont, 11)}"
+                     + (f"{_cell(g, 9)}{_cell(h, 9)}" if circle else "")
+                     + f"{_faults_cell(m):>10s}  {status_text(m)}")
+    lines.append("true = the tool point against the display; believed = what the encoder path thinks its error is; "
+                 "contour = distance from the path, normal to it")
+    if circle:
+        lines.append("G = ISO 230-4 circular deviation of the last revolution (both directions when H is shown), "
+                     "H = circular hysteresis between the directions")
+    for n, m in [(n, m) for n, _, m in rows if m.get("status") == "safe-stop"]:
+        safety = m.get("safety") or {}
+        pos = safety.get("max_abs_position_mm") or {}
+        u = m.get("until_stop") or {}
+        nan = float("nan")
+        lines.append(f"{n}: stopped safely at {m['stop_time_s']:.2f} s ({m['stop_reason']}: "
+                     f"{safety.get('stop_detail')}); no tracking figure; braked to a standstill "
+                     f"{_cell(u.get('stopping_distance_um'), 0).strip()} um further, the table within "
+                     f"|x| <= {pos.get('x', nan):.2f} mm, |y| <= {pos.get('y', nan):.2f} mm of the "
+                     f"+-{safety.get('travel_limit_mm', nan):g} mm travel")
     return "\n".join(lines)
+
+
+def _num(v, fmt: str) -> str:
+    return "" if v is None or not np.isfinite(v) else format(v, fmt)
 
 
 def write_csv(rows, path: Path) -> None:
@@ -104,93 +269,179 @@ def write_csv(rows, path: Path) -> None:
     with open(tmp, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["setup", "controller", "sensor", "rms_planar_error_um", "max_planar_error_um",
-                    "encoder_believed_rms_error_um", "vision_rms_measurement_error_um", "real_time_factor"])
+                    "encoder_believed_rms_error_um", "vision_rms_measurement_error_um", "real_time_factor",
+                    "rms_contour_error_um", "max_contour_error_um", "G_um", "H_um",
+                    "status", "stop_reason", "stop_time_s", "vision_lost", "vision_dropped", "vision_rejected"])
         for name, _, m in rows:
-            w.writerow([name, m["controller"], m["sensor"], f"{m['rms_planar_error_um']:.4f}", f"{m['max_planar_error_um']:.4f}",
-                        f"{m['encoder_believed_rms_error_um']:.4f}",
-                        f"{m['vision']['rms_measurement_error_um']:.4f}" if m["vision"] else "",
-                        f"{m['real_time_factor']:.3f}"])
+            g, h = _g_h(m)
+            v = m["vision"] or {}
+            w.writerow([name, m["controller"], m["sensor"], _num(m["rms_planar_error_um"], ".4f"),
+                        _num(m["max_planar_error_um"], ".4f"), _num(m["encoder_believed_rms_error_um"], ".4f"),
+                        _num(v.get("rms_measurement_error_um"), ".4f"), _num(m["real_time_factor"], ".3f"),
+                        _num(m["rms_contour_error_um"], ".4f"), _num(m["max_contour_error_um"], ".4f"),
+                        _num(g, ".4f"), _num(h, ".4f"),
+                        m["status"], m["stop_reason"] or "", _num(m["stop_time_s"], ".3f"),
+                        v.get("lost", ""), v.get("dropped", ""), v.get("rejected", "")])
     tmp.replace(path)
 
 
-def plot_compare(rows, path: Path, magnify: float = 200.0) -> None:
-    """True tool path against the reference (error magnified) and planar error over time.
-
-    A set-up whose magnified error would dwarf the trajectory (more than half its span,
-    e.g. a loop that diverged to the end stops) is left out of the path panel, so it
-    cannot squash the others to a dot, and named in the legend with its RMS; the error
-    panel's scale then follows the others.
-    """
-    from .plotting import plt, save_figure  # noqa: PLC0415
-    fig, (ax_path, ax_err) = plt.subplots(1, 2, figsize=(13, 6.5), gridspec_kw={"width_ratios": [1, 1.4]},
-                                          layout="constrained")
-    r0 = rows[0][1]
-    span = float(np.max(np.ptp(r0.reference_m, axis=0)))
-    ax_path.plot(r0.reference_m[:, 0] * 1e3, r0.reference_m[:, 1] * 1e3, "k--", lw=1, label="reference")
-    on_chart_max = []
-    for i, (name, r, m) in enumerate(rows):
+def _radial_panel(ax, rows) -> list[bool]:
+    """On a circle: each set-up's radial deviation (um) over its last revolution about its
+    least-squares centre (a ballbar's view), on a ring scale; a run with less than one
+    revolution after its warm-up is shown about the circle's nominal centre (a centre fitted
+    to part of a circle is not one).  Returns which set-ups are off the chart (not finite,
+    or off the circle by more than a tenth of the radius)."""
+    from .circular.evaluation import DIVERGED_SHARE, Trace, last_revolution, lsq_circle, radial_deviation  # noqa: PLC0415
+    from .circular.plots import ring_axes, ring_scale  # noqa: PLC0415
+    t = rows[0][1].scenario.trajectory
+    radius, nominal = t.radius_mm * 1e-3, np.asarray(t.center_mm) * 1e-3
+    curves, off, whole = [], [], True
+    for name, r, m in rows:
+        if m.get("status") == "safe-stop":       # no circle to draw: named in the legend only
+            off.append(True)
+            curves.append((None, None))
+            continue
+        tr = last_revolution(r)
+        if tr is None:
+            whole = False
+            keep = r.t_s >= r.scenario.run.warmup_s
+            tr = Trace(r.scenario.trajectory.direction, r.true_m[keep], r.reference_m[keep])
+        ok = tr.xy_m.size > 0 and np.all(np.isfinite(tr.xy_m))
+        centre = (lsq_circle(tr.xy_m)[0] if whole else nominal) if ok else None
+        th, dr = radial_deviation(tr.xy_m, centre, radius) if ok else (None, None)
+        off.append(not ok or float(np.max(np.abs(dr))) > DIVERGED_SHARE * radius)
+        curves.append((th, None if off[-1] else dr * 1e6))
+    shown = [dr for _, dr in curves if dr is not None]
+    scale = ring_scale(min(map(np.min, shown)), max(map(np.max, shown))) if shown else (-1.0, 1.0, 0.5)
+    ring_axes(ax, scale)
+    for i, ((name, r, m), (th, dr)) in enumerate(zip(rows, curves)):
         colour = f"C{i % 10}"
-        keep = r.t_s >= r.scenario.run.warmup_s
-        e = (r.true_m - r.reference_m)[keep]
-        err_um = np.linalg.norm(r.reference_m - r.true_m, axis=1) * 1e6
-        worst = float(np.max(np.linalg.norm(e, axis=1))) if e.size else 0.0
-        off_chart = not np.isfinite(worst) or (span > 0 and magnify * worst > 0.5 * span)
-        if off_chart:
-            ax_path.plot([], [], color=colour, lw=1,
-                         label=f"{name} ({m['rms_planar_error_um']:.4g} um RMS: off this chart)")
-        else:
-            p = r.reference_m[keep] + magnify * e
-            ax_path.plot(p[:, 0] * 1e3, p[:, 1] * 1e3, color=colour, lw=1,
-                         label=f"{name} ({m['rms_planar_error_um']:.1f} um RMS)")
-            on_chart_max.append(float(np.nanmax(err_um)) if np.any(np.isfinite(err_um)) else np.nan)
-        ax_err.plot(r.t_s, err_um, color=colour, lw=0.8, label=name + (" (off the path chart)" if off_chart else ""))
-    ax_path.set_aspect("equal")
-    ax_path.set_xlabel("x (mm)")
-    ax_path.set_ylabel("y (mm)")
-    ax_path.set_title(f"true tool path, error magnified {magnify:g}x")
-    ax_path.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2)
-    ax_err.set_xlabel("time (s)")
-    ax_err.set_ylabel("|reference - true| (um)")
-    ax_err.set_yscale("log")
-    top = [v for v in on_chart_max if np.isfinite(v) and v > 0]
-    if top and len(on_chart_max) < len(rows):
-        ax_err.set_ylim(1e-2, 5.0 * max(top))
+        if dr is None:
+            stopped = m.get("status") == "safe-stop"
+            ax.plot([], [], color=colour, lw=1,                                       # a status, not a figure
+                    label=f"{name} (safe stop at {m['stop_time_s']:.2f} s)" if stopped else f"{name} (off this chart)")
+            continue
+        g = (m.get("circle") or {}).get("G_um", {}).get(r.scenario.trajectory.direction)
+        if whole:                      # one revolution: drawn by angle, closed
+            order = np.argsort(th)
+            th, dr = np.append(th[order], th[order][0]), np.append(dr[order], dr[order][0])
+        ax.plot(th, dr, color=colour, lw=1, label=f"{name} (G {g:.1f} um)" if g is not None else name)
+    what = (f"last revolution, {t.direction}, about the LSQ centre" if whole else
+            f"{t.direction}, less than one revolution after the warm-up: about the nominal centre")
+    ax.set_title(f"radial deviation, {scale[2]:g} um / division\n({what})", fontsize=9)
+    return off
+
+
+def plot_compare(rows, path: Path) -> float:
+    """The tool path beside the planar error against time; returns the deviation factor.
+
+    The path panel: on a circle, the radial deviation in um on a polar ring scale (what a
+    ballbar shows, :func:`_radial_panel`); on one axis, the deviation against position;
+    otherwise the path with every set-up's deviation magnified by one factor.  Set-ups
+    that did not complete (diverged, stopped) are left out of the path panel and the main
+    error panel's scale and shown in a panel of their own below it.  The panels are
+    :mod:`twin.sim.plotting`'s, so ``twin run``'s plot reads the same.
+    """
+    from ..sim.deviation import magnification  # noqa: PLC0415
+    from ..sim.plotting import Drawn, comparison_error_panels, path_panel, plt, save_figure  # noqa: PLC0415
+    runs = [Drawn(name, r, m, f"C{i % 10}") for i, (name, r, m) in enumerate(rows)]
+    factor = magnification((d.result, d.metrics) for d in runs)
+    circle = rows[0][1].scenario.trajectory.kind == "circle"
+    bad = any(not d.ok for d in runs)
+    fig = plt.figure(figsize=(14, 7), layout="constrained")
+    if circle:             # the layout engine leaves a polar axes' title no room of its own
+        fig.get_layout_engine().set(rect=(0.0, 0.0, 1.0, 0.95))
+    grid = fig.add_gridspec(2 if bad else 1, 2, width_ratios=[1, 1.35], height_ratios=[3, 1] if bad else [1])
+    ax_path = fig.add_subplot(grid[:, 0], projection="polar" if circle else None)
+    if circle:
+        _radial_panel(ax_path, rows)
+        ax_path.legend(fontsize=6, loc="center", framealpha=0.9)      # in the ring scale's hole
     else:
-        ax_err.set_ylim(bottom=1e-2)
-    ax_err.axvspan(0, r0.scenario.run.warmup_s, color="0.9", label="warm-up")
-    ax_err.set_title(f"planar error of the true tool point: {r0.scenario.name}")
-    ax_err.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3)
+        path_panel(ax_path, runs, factor)
+    comparison_error_panels(fig, grid[0, 1], grid[1, 1] if bad else None, runs, rows[0][1].scenario.name)
     save_figure(fig, path, dpi=120)
+    return factor
 
 
 def add_arguments(q, scenario_args) -> None:
     scenario_args(q)
     q.add_argument("--controllers", default=None, metavar="A,B,...",
                    help="set-ups, default: " + ",".join(DEFAULT_SETUPS))
-    q.add_argument("--out", metavar="DIR", help="output folder (default results/compare-SCENARIO)")
+    q.add_argument("--out", metavar="DIR", help="output folder (default results/compare-SCENARIO, "
+                                                "results/compare-SCENARIO-DIGEST for a variant)")
     q.add_argument("--rerun", metavar="FILE.rrd", help="also write a recording with every tool path")
+    q.add_argument("--one-direction", action="store_true",
+                   help="on a circle, run each set-up in the scenario's direction only (no H, G of that direction)")
+
+
+def main_run(rows):
+    """The run a recording is built around: the completed vision set-up with the lowest RMS
+    (its camera frames and vision timing are shown), else the first."""
+    from ..sim.deviation import completed  # noqa: PLC0415
+    fit = [row for row in rows if row[2]["sensor"] != "encoder" and completed(row[1], row[2])]
+    return min(fit, key=lambda row: row[2]["rms_planar_error_um"]) if fit else rows[0]
+
+
+def write_setup_scenarios(rows, out: Path, command: str) -> None:
+    """``out/setups/SET-UP.toml``: each set-up's resolved scenario, ``twin run`` repeats that row."""
+    from ..sim.provenance import write_scenario  # noqa: PLC0415
+    from ..sim.recording import entity_slug  # noqa: PLC0415
+    for name, r, _ in rows:
+        folder = out / "setups" / entity_slug(name)
+        write_scenario(folder, r.scenario, f"{command}  (set-up {name})")
 
 
 def run_command(args) -> int:
+    from ..sim.metrics import json_safe  # noqa: PLC0415
+    from ..sim.provenance import command_of, default_output_dir, note_replaced, write_provenance  # noqa: PLC0415
     s = load_scenario(args.scenario, args.set)
-    setups = [c.strip() for c in args.controllers.split(",")] if args.controllers else list(DEFAULT_SETUPS)
-    out = Path(args.out) if args.out else Path("results") / f"compare-{s.name}"
+    setups = parse_setups(args.controllers)
+    variant = "" if setups == list(DEFAULT_SETUPS) else ",".join(setups)
+    out = Path(args.out) if args.out else default_output_dir(s, "compare-", variant)
     check_writable(out, "--out")
     check_writable(args.rerun, "--rerun", is_dir=False)
+    note_replaced(out, s)
 
     def progress(name, i, n):
+        if i < 0:
+            from .calibrate import calibration_scenario  # noqa: PLC0415
+            return cycle_progress(name, calibration_scenario(s).n_cycles)
         return cycle_progress(f"[{i + 1}/{n}] {name}", s.n_cycles)
 
-    rows = compare(s, setups, progress)
+    table_path = out / "compensation.json"
+    calibrated = any(_needs_table(setup_overrides(name, s)) for name in setups)
+    rows = compare(s, setups, progress, both_directions=not args.one_direction, table_path=table_path)
     out.mkdir(parents=True, exist_ok=True)
+    if calibrated:
+        from ..sim.assembly import load_compensation  # noqa: PLC0415
+        table = load_compensation(str(table_path))
+        bx, by = axis_pair(s.machine.backlash_um)
+        print(f"encoder-pi+compensation: the table of a calibration pass, {table_path}")
+        print(f"  squareness {table.squareness_rad * 1e6:.1f} urad (injected {s.machine.squareness_urad:g}), "
+              f"backlash x {table.backlash_m[0] * 1e6:.2f} / y {table.backlash_m[1] * 1e6:.2f} um "
+              f"(injected {bx:g} / {by:g}), fit residual {table.calibration['rms_residual_um']:.2f} um RMS")
     print(format_table(rows))
+    for extra in (format_per_period(rows), vision_loss_summary(rows)):
+        if extra:
+            print(extra)
+    command = command_of(args)
     write_csv(rows, out / "compare.csv")
-    atomic_write_text(out / "compare.json", json.dumps({n: m for n, _, m in rows}, indent=2) + "\n")
-    plot_compare(rows, out / "compare.png")
-    print(f"wrote {out / 'compare.csv'}, {out / 'compare.png'}")
+    atomic_write_text(out / "compare.json", json.dumps(json_safe({n: m for n, _, m in rows}), indent=2,
+                                                       allow_nan=False) + "\n")
+    factor = plot_compare(rows, out / "compare.png")
+    learning = plot_learning(rows, out / "learning.png")
+    write_provenance(out, s, args)
+    write_setup_scenarios(rows, out, command)
+    from ..sim.deviation import moving_axes  # noqa: PLC0415
+    shown = f"deviation x{factor:g}" if len(moving_axes(rows[0][1].reference_m)) == 2 else "deviation against position"
+    print(f"wrote {out}/: compare.csv, compare.json, compare.png ({shown}), "
+          + ("learning.png, " if learning else "") + ("compensation.json, " if calibrated else "")
+          + "scenario.toml, setups/*/scenario.toml (twin run one to repeat its row)")
     if args.rerun:
         from ..sim.recording import write_recording  # noqa: PLC0415 - rerun only when asked for
-        best = min(rows[1:] or rows, key=lambda row: row[2]["rms_planar_error_um"])
-        write_recording(best[1], Path(args.rerun), extra_paths={n: r for n, r, _ in rows})
-        print(f"wrote {args.rerun} (open it with: rerun {args.rerun})")
-    return 0
+        name, main, metrics = main_run(rows)
+        write_recording(main, Path(args.rerun), camera_frames=main.camera_frames, extra_paths={n: r for n, r, _ in rows},
+                        metrics=metrics, extra_metrics={n: m for n, _, m in rows}, main_label=name, error_gain=factor)
+        print(f"wrote {args.rerun}: every set-up (deviation x{factor:g}), main run {name} with its "
+              f"{len(main.camera_frames)} camera frames (open it with: rerun {args.rerun})")
+    return 130 if any(m.get("status") == "interrupted" for _, _, m in rows) else 0

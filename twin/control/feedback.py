@@ -1,11 +1,19 @@
 """A controller = the PI law + a feedback estimator (+ optional velocity feedforward).
 
 The estimator says where the controller believes the tool is at cycle k from what the
-sensor has released so far:
+sensor has released so far and, on every run, the encoder reading of cycle k (the table
+always has its encoders; an estimator that does not use them ignores it):
 
 - :class:`HeldMeasurement`: the latest valid measurement, held (PI on the encoder, or PI
-  on vision with no predictor);
+  on vision with no predictor); the latest by capture stamp, not by arrival, and, on
+  vision, behind the same outlier gate as the Smith family
+  (:class:`~twin.control.gate.InnovationGate`);
+- :class:`EncoderReading`: the encoder reading of the cycle, whatever the sensor (a
+  calibration pass: vision records while the encoders close the loop);
 - ``twin.control.smith.SmithPredictor``: model output + held or predicted residual.
+
+(``twin.control.fusion.FusionController`` is a controller of its own: PI on the encoders
+corrected by the tool offset it learns from vision.)
 
 Data flows one way: measurements -> estimator -> PI -> voltage -> (estimator's model).
 """
@@ -14,9 +22,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .gate import InnovationGate, gated_quantity
 from .pi import PILaw
 
-__all__ = ["FeedbackEstimator", "HeldMeasurement", "FeedbackController"]
+__all__ = ["FeedbackEstimator", "HeldMeasurement", "EncoderReading", "FeedbackController"]
 
 
 class FeedbackEstimator:
@@ -25,23 +34,73 @@ class FeedbackEstimator:
     def reset(self, position_m: np.ndarray) -> None:
         raise NotImplementedError
 
-    def estimate(self, k: int, released: list) -> np.ndarray:
+    def estimate(self, k: int, released: list, encoder_m: np.ndarray | None = None) -> np.ndarray:
+        """Feedback for cycle k from the measurements released then and the encoder reading
+        of cycle k (None where a caller has none)."""
         raise NotImplementedError
 
     def after_control(self, k: int, voltage_v: np.ndarray) -> None:
         """Told the voltage applied at cycle k (a model-based estimator runs its model)."""
 
+    def stats(self) -> dict:
+        """Counts of samples the estimator refused (``rejected`` by its gate, ``stale``)."""
+        return {}
+
 
 class HeldMeasurement(FeedbackEstimator):
-    """Zero-order hold of the latest valid measurement."""
+    """Zero-order hold of the latest valid measurement (by capture stamp).
+
+    Parameters
+    ----------
+    innovation_gate_m : float
+        The outlier gate (0: off); it watches vision minus the encoder latched at the
+        capture (:func:`~twin.control.gate.gated_quantity`).
+    reference_m : ndarray (n, 2), optional
+        For measurements without a latched encoder: the gate watches the tracking error
+        r(c) - y(c) instead.
+    """
+
+    def __init__(self, innovation_gate_m: float = 0.0, reference_m: np.ndarray | None = None):
+        self.reference = reference_m
+        self.gate = InnovationGate(innovation_gate_m)
+
+    def reset(self, position_m):
+        self.held = np.array(position_m, dtype=float)
+        self._capture = None
+        self.stale = 0
+        self.gate.reset(None)
+
+    def estimate(self, k, released, encoder_m=None):
+        for m in released:
+            if not m.valid:
+                continue
+            if self._capture is not None and m.capture_cycle <= self._capture:
+                self.stale += 1                     # arrived after a newer one
+                continue
+            if self.gate.on and (m.encoder_m is not None or self.reference is not None):
+                fallback = None
+                if m.encoder_m is None:
+                    c = min(max(int(m.capture_cycle), 0), len(self.reference) - 1)
+                    fallback = (self.reference[c] - m.position_m) * 1e3
+                if not self.gate.accept(gated_quantity(m, fallback)):
+                    continue
+            self._capture = m.capture_cycle
+            self.held = m.position_m
+        return self.held
+
+    def stats(self) -> dict:
+        return {"rejected": self.gate.rejected, "reacquired": self.gate.reacquired, "stale": self.stale}
+
+
+class EncoderReading(FeedbackEstimator):
+    """The encoder reading of cycle k itself; what the sensor releases is not fed back."""
 
     def reset(self, position_m):
         self.held = np.array(position_m, dtype=float)
 
-    def estimate(self, k, released):
-        for m in released:
-            if m.valid:
-                self.held = m.position_m
+    def estimate(self, k, released, encoder_m=None):
+        if encoder_m is not None:
+            self.held = encoder_m
         return self.held
 
 
@@ -78,10 +137,19 @@ class FeedbackController:
         self.pi.reset()
         self.estimator.reset(np.asarray(position_m, dtype=float))
 
-    def update(self, k: int, released: list) -> tuple[np.ndarray, np.ndarray]:
-        """(voltage, feedback estimate) for cycle k."""
-        y_hat = self.estimator.estimate(k, released)
+    def update(self, k: int, released: list, encoder_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(voltage, feedback estimate) for cycle k from the released measurements and the
+        encoder reading of cycle k."""
+        y_hat = self.estimator.estimate(k, released, encoder_m)
         ff = self._feedforward[k] if self._has_feedforward else 0.0
         u = self.pi.update(self.reference[k] - y_hat, ff)
         self.estimator.after_control(k, u)
         return u, y_hat
+
+    @property
+    def limited(self) -> bool:
+        """Whether the last voltage sat at its limit or the integrator was held (anti-windup)."""
+        return self.pi.limited
+
+    def stats(self) -> dict:
+        return self.estimator.stats()

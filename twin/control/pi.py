@@ -24,8 +24,9 @@ class PILaw:
 
     Parameters
     ----------
-    kc_v_per_m : float
-        Proportional gain in V per metre (the scenario's V/mm x 1000).
+    kc_v_per_m : float or sequence of float
+        Proportional gain in V per metre (the scenario's V/mm x 1000); one per axis for
+        axes tuned apart (a servo mismatch), the integral time being the same.
     ti_s : float
         Integral time.
     dt : float
@@ -35,14 +36,16 @@ class PILaw:
     """
 
     def __init__(self, kc_v_per_m: float, ti_s: float, dt: float, limit_v: float = 10.0, n_axes: int = 2):
-        self.kc = float(kc_v_per_m)
-        self.ki_dt = self.kc * dt / ti_s
+        kc = np.broadcast_to(np.asarray(kc_v_per_m, dtype=float), (n_axes,))
+        self.kc = kc.tolist()                        # per axis, V/m
+        self.ki_dt = [k * dt / ti_s for k in self.kc]
         self.limit = float(limit_v)
         self.n_axes = n_axes
         self.reset()
 
     def reset(self) -> None:
         self._integral = [0.0] * self.n_axes
+        self.limited = False      # the last update clipped an output or held an integrator
 
     @property
     def integral(self) -> np.ndarray:
@@ -62,13 +65,19 @@ class PILaw:
                else np.asarray(feedforward_v, dtype=float).tolist())
         kc, ki_dt, limit, integral = self.kc, self.ki_dt, self.limit, self._integral
         out = []
+        limited = False
         for i, (e, ff) in enumerate(zip(errors, ffs)):
-            trial = integral[i] + ki_dt * e
-            u = kc * e + trial + ff
+            trial = integral[i] + ki_dt[i] * e
+            u = kc[i] * e + trial + ff
             # integrate only inside the limit, or where the error pulls the output back
             if abs(u) > limit and u * e > 0.0:
                 u -= trial - integral[i]
+                limited = True                  # anti-windup holds the integrator
             else:
                 integral[i] = trial
-            out.append(limit if u > limit else (-limit if u < -limit else u))
+            if u > limit or u < -limit:
+                limited = True
+                u = limit if u > limit else -limit
+            out.append(u)
+        self.limited = limited
         return np.array(out)

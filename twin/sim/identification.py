@@ -32,7 +32,7 @@ import numpy as np
 from ..control.friction_model import CoulombTF, fit_coulomb_arx
 from ..lti import EQ_5_1, ArxFit, DiscreteTF, fit_arx
 from ..paths import atomic_write_text, cache_dir
-from ..scenario import MachineConfig, Scenario
+from ..scenario import AxesConfig, DriveConfig, MachineConfig, Scenario
 
 __all__ = ["sweep_stimulus", "IdentificationReport", "identify", "identified_model",
            "POLE_TOLERANCE", "GAIN_TOLERANCE"]
@@ -57,32 +57,65 @@ class IdentificationReport:
     validation_rms_mm: float      # free-run model vs twin on a second, different sweep
     velocity_gain_mm_s_v: float
     mechanical_pole: float
-    within_tolerance: bool
+    within_tolerance: bool        # the linear fit within Eq. 5.1's tolerances
     friction_model: CoulombTF
     friction_fit: ArxFit
     friction_validation_rms_mm: float
+    #: what the drive's own parameters give (motor, screw, moving mass; no Coulomb friction)
+    drive_gain_mm_s_v: float = float("nan")
+    drive_pole: float = float("nan")
+    dissertation_drive: bool = True   # the scenario's [drive] and [axes] are the defaults
+
+    @property
+    def matches_drive(self) -> bool:
+        """The friction model's sliding gain and pole against the drive's parameters (+-15 %, +-0.02)."""
+        gain = self.friction_model.linear().velocity_gain()
+        pole = float(np.real(self.friction_model.poles()[-1]))
+        return abs(gain / self.drive_gain_mm_s_v - 1) <= GAIN_TOLERANCE and abs(pole - self.drive_pole) <= POLE_TOLERANCE
+
+    @property
+    def ok(self) -> bool:
+        """The verdict: Eq. 5.1's tolerances for the dissertation's drive, else the drive's own parameters."""
+        return self.within_tolerance and self.matches_drive if self.dissertation_drive else self.matches_drive
 
     @property
     def model(self) -> DiscreteTF:
         return self.fit.model
 
 
-def _open_loop_response(machine: MachineConfig, u: np.ndarray, dt: float) -> np.ndarray:
-    from ..machine.table import XYTable  # noqa: PLC0415 - keeps this module importable without MuJoCo
-    table = XYTable(dataclasses.replace(machine, friction_schedule=[]), dt)
+def _bench_table(machine: MachineConfig, dt: float, drive: DriveConfig | None, axes: AxesConfig | None):
+    from ..machine.drive import DriveParameters  # noqa: PLC0415 - keeps this module importable without MuJoCo
+    from ..machine.table import XYTable  # noqa: PLC0415
+    return XYTable(dataclasses.replace(machine, friction_schedule=[]), dt,
+                   drive=DriveParameters.from_config(drive or DriveConfig()), axes=axes)
+
+
+def drive_expectation(drive: DriveConfig | None = None, axes: AxesConfig | None = None,
+                      dt: float = 0.002) -> tuple[float, float]:
+    """(velocity gain mm/s/V, discrete pole) of the X axis from its parameters, friction aside."""
+    table = _bench_table(MachineConfig(), dt, drive, axes)
+    mass, damping = table.axis_load("x")
+    d = table.drive
+    return d.velocity_gain_m_s_per_v(damping) * 1e3, float(np.exp(-dt / d.time_constant_s(mass, damping)))
+
+
+def _open_loop_response(machine: MachineConfig, u: np.ndarray, dt: float, drive: DriveConfig | None = None,
+                        axes: AxesConfig | None = None) -> np.ndarray:
+    table = _bench_table(machine, dt, drive, axes)
     table.remove_end_stops()
     table.reset([0.0, 0.0])
     return table.open_loop_x(u, "encoder") * 1e3
 
 
-def identify(machine: MachineConfig | None = None, duration_s: float = 120.0, dt: float = 0.002) -> IdentificationReport:
-    """Sweep the twin's X axis, fit the ARX model, validate on a second sweep."""
+def identify(machine: MachineConfig | None = None, duration_s: float = 120.0, dt: float = 0.002, *,
+             drive: DriveConfig | None = None, axes: AxesConfig | None = None) -> IdentificationReport:
+    """Sweep the twin's X axis (the scenario's drive and axes), fit the ARX model, validate on a second sweep."""
     machine = machine or MachineConfig()
     u = sweep_stimulus(duration_s, dt=dt)
-    y = _open_loop_response(machine, u, dt)
+    y = _open_loop_response(machine, u, dt, drive, axes)
     # validation on a sweep the fit has not seen (downward, shorter): a free-run residual
     u_val = sweep_stimulus(duration_s / 2, f0_hz=10.0, f1_hz=0.05, dt=dt)
-    y_val = _open_loop_response(machine, u_val, dt)
+    y_val = _open_loop_response(machine, u_val, dt, drive, axes)
     # Eq. 5.1's structure and its two-sample input delay; a drive with a latency
     # (machine.actuation_delay_ms) answers later, and the dissertation chose its model "based
     # on the residual analyses" (p.60), so the delay is then chosen by validation among 2 and
@@ -107,7 +140,10 @@ def identify(machine: MachineConfig | None = None, duration_s: float = 120.0, dt
     pole = float(np.real(fit.model.poles()[-1]))
     ref_gain = EQ_5_1.velocity_gain()
     ok = abs(pole - 0.889583) <= POLE_TOLERANCE and abs(gain / ref_gain - 1) <= GAIN_TOLERANCE
-    return IdentificationReport(fit, val, gain, pole, ok, friction_model, friction_fit, friction_val)
+    drive_gain, drive_pole = drive_expectation(drive, axes, dt)
+    default = (drive or DriveConfig()) == DriveConfig() and (axes or AxesConfig()) == AxesConfig()
+    return IdentificationReport(fit, val, gain, pole, ok, friction_model, friction_fit, friction_val,
+                                drive_gain, drive_pole, default)
 
 
 #: bumped when the cached file's contents change meaning (2: the friction model keeps its own delay;
@@ -119,13 +155,15 @@ DRIVE_KEYS = ("coulomb_friction_v", "stiction_ratio", "stribeck_velocity_mm_s", 
               "friction_ripple_period_mm", "actuation_delay_ms")
 
 
-def _cache_key(machine: MachineConfig) -> str:
+def _cache_key(machine: MachineConfig, drive: DriveConfig | None = None, axes: AxesConfig | None = None) -> str:
+    drive, axes = drive or DriveConfig(), axes or AxesConfig()
     from ..machine import MODEL_PATH  # noqa: PLC0415
     from ..machine.drive import FRICTION_PRESETS, DriveParameters  # noqa: PLC0415
     twin_dir = Path(__file__).resolve().parents[1]
-    sources = [twin_dir / "machine" / "table.py", twin_dir / "control" / "friction_model.py",
-               twin_dir / "sim" / "identification.py", MODEL_PATH]
-    key_src = json.dumps([CACHE_FORMAT, dataclasses.asdict(DriveParameters()), dataclasses.asdict(FRICTION_PRESETS[machine.friction]),
+    sources = [twin_dir / "machine" / "table.py", twin_dir / "machine" / "drive.py",
+               twin_dir / "control" / "friction_model.py", twin_dir / "sim" / "identification.py", MODEL_PATH]
+    key_src = json.dumps([CACHE_FORMAT, dataclasses.asdict(DriveParameters.from_config(drive)), dataclasses.asdict(axes),
+                          dataclasses.asdict(FRICTION_PRESETS[machine.friction]),
                           {k: getattr(machine, k) for k in DRIVE_KEYS},
                           [hashlib.sha1(p.read_bytes()).hexdigest() for p in sources]], sort_keys=True)
     return hashlib.sha1(key_src.encode()).hexdigest()[:12]
@@ -134,18 +172,18 @@ def _cache_key(machine: MachineConfig) -> str:
 def identified_model(s: Scenario, with_friction: bool = True) -> DiscreteTF:
     """The model ``twin identify`` fits to this scenario's drive and lubrication (cached).
 
-    Machine *errors* (geometry) are not part of a motor model, so only the drive, the
-    lubrication, the shape of its friction (Stribeck, ripple), its latency and the model's source files
-    key the cache.  ``with_friction`` selects the Coulomb-friction model (default) or the
-    dissertation's linear ARX.
+    Machine *errors* (geometry) are not part of a motor model, so only the drive, the axes
+    (masses, guideway friction), the lubrication, the shape of its friction (Stribeck,
+    ripple), its latency and the model's source files key the cache.  ``with_friction`` selects
+    the Coulomb-friction model (default) or the dissertation's linear ARX.
     """
     mc = s.machine
     machine = MachineConfig(friction=mc.friction, **{k: getattr(mc, k) for k in DRIVE_KEYS})
-    path = cache_dir() / f"identified-{_cache_key(machine)}.json"
+    path = cache_dir() / f"identified-{_cache_key(machine, s.drive, s.axes)}.json"
     try:
         d = json.loads(path.read_text())
     except (OSError, ValueError):
-        rep = identify(machine)
+        rep = identify(machine, drive=s.drive, axes=s.axes)
         lin, fr = rep.model, rep.friction_model
         d = {"num": lin.num.tolist(), "den": lin.den.tolist(), "delay": lin.delay, "dt": lin.dt,
              "friction": {"num": fr.num.tolist(), "den": fr.den.tolist(), "delay": fr.delay,

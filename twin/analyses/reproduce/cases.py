@@ -117,17 +117,22 @@ def run_case(case: tuple) -> dict:
     method, duration_s, noise, corrector_gain)).
 
     Returns the planar RMS error with the recording noise (``rms_um``, the number compared
-    with the table) and without it (``rms_clean_um``), in um; ``status`` is "ok" or
-    "diverged" (non-finite, or above :data:`DIVERGED_UM`).  Hardware cells have no
+    with the table) and without it (``rms_clean_um``), in um; ``status`` is "ok",
+    "safe-stop" (the run's own limits stopped it: no figure) or "diverged" (non-finite, or
+    above :data:`DIVERGED_UM`).  Hardware cells have no
     recording noise: their noise is the vision sensor's, in the loop.
     """
     from ...sim.loop import simulate  # noqa: PLC0415
-    from ...sim.metrics import compute_metrics  # noqa: PLC0415
+    from ...sim.metrics import compute_metrics, figure  # noqa: PLC0415
     c = Case(*case)
     s = case_scenario(c.delay_ms, c.interval_cycles, c.method, c.duration_s, c.noise, c.corrector_gain, c.seed,
                       c.source, c.camera, c.overrides)
     r = simulate(s)
     m = compute_metrics(r)
+    if r.status != "ok":                 # stopped safely: no tracking figure to set beside the table's
+        nan = float("nan")
+        return {"rms_um": nan, "rms_clean_um": nan, "rms_x_um": nan, "max_um": nan,
+                "max_abs_voltage_v": m["max_abs_voltage_v"], "status": m["status"]}
     keep = r.t_s >= s.run.warmup_s
     err = (r.reference_m - r.true_m)[keep]
     clean = float(np.sqrt(np.mean(np.sum(err ** 2, axis=1)))) * 1e6
@@ -136,10 +141,12 @@ def run_case(case: tuple) -> dict:
         n = np.random.default_rng([s.run.seed, 99]).normal(0.0, RECORDING_NOISE_UM * 1e-6, err.shape)
         rms = float(np.sqrt(np.mean(np.sum((err - n) ** 2, axis=1)))) * 1e6
     else:
-        rms = clean if c.source == "hw" else m["rms_planar_error_um"]
-    status = "ok" if np.isfinite(rms) and rms <= DIVERGED_UM else "diverged"
+        rms = clean if c.source == "hw" else figure(m, "rms_planar_error_um")
+    # a loop that ran away without tripping a limit is no figure either
+    status = m["status"] if np.isfinite(rms) and rms <= DIVERGED_UM else "diverged"
     return {"rms_um": rms, "rms_clean_um": clean, "rms_x_um": m["rms_axis_error_um"]["x"],
-            "max_um": m["max_planar_error_um"], "max_abs_voltage_v": m["max_abs_voltage_v"], "status": status}
+            "max_um": figure(m, "max_planar_error_um"), "max_abs_voltage_v": m["max_abs_voltage_v"],
+            "status": status}
 
 
 def _run_keyed(case: Case) -> tuple:
@@ -164,7 +171,7 @@ def canonical_method(method: str) -> str:
     return "zoh" if method == "smith_zoh" else method
 
 
-def run_cases(cases, workers: int = 2, progress=None) -> dict:
+def run_cases(cases, workers: int = 2, progress=None, scheduler: str | None = None) -> dict:
     """Run many :class:`Case` s on the engine's pool; ``{case: result}``.  ``progress(n_done)``.
 
     Each distinct prototype (``overrides``) is identified first, on the same pool, so the
@@ -174,9 +181,8 @@ def run_cases(cases, workers: int = 2, progress=None) -> dict:
     cases = list(dict.fromkeys(Case(*c) for c in cases))
     drives = list(dict.fromkeys((c.source, c.overrides) for c in cases if c.source == "hw"))
     out = {}
-    with Pool(workers) as pool:
+    with Pool(workers, scheduler) as pool:
         list(pool.map_unordered(_prepare_task, drives))
-    with Pool(workers) as pool:
         for case, res in pool.map_unordered(_run_keyed, cases):
             out[case] = res
             if progress is not None:
@@ -194,7 +200,7 @@ def _progress(total: int, enabled: bool):
 def reproduce(tables=None, out_dir: str | Path | None = "results/reproduce", workers: int = 2,
               duration_s: float | None = None, noise: str = "recording",
               corrector_gain: float | None = None, progress: bool = True, source: str = "sim",
-              camera: bool = False, overrides: tuple | dict = ()) -> ReproduceResult:
+              camera: bool = False, overrides: tuple | dict = (), scheduler: str | None = None) -> ReproduceResult:
     """Re-run the published tables of ``source`` and compare them with the published numbers.
 
     Parameters
@@ -204,7 +210,9 @@ def reproduce(tables=None, out_dir: str | Path | None = "results/reproduce", wor
     out_dir : path or None
         Where the per-table CSV and PNG, ``reproduce.csv`` and ``trends.json`` go (None: nowhere).
     workers : int
-        Processes running cells in parallel (1: in this process).
+        Local worker processes running cells in parallel (1: in this process).
+    scheduler : str, optional
+        A Dask scheduler address to send the cells to (see :mod:`twin.analyses.engine`).
     duration_s : float
         Simulated time per cell (default 20 s = four periods of the sine).
     noise : "recording" or "sensor"
@@ -238,7 +246,7 @@ def reproduce(tables=None, out_dir: str | Path | None = "results/reproduce", wor
     keys = sorted({(r["delay_ms"], r["interval_cycles"], canonical_method(r["method"])) for r in rows})
     cases = [Case(d, i, m, duration_s, noise, corrector_gain, source, camera, frozen) for d, i, m in keys]
     bar = _progress(len(cases), progress)
-    done = run_cases(cases, workers, (lambda n: bar.update()) if bar else None)
+    done = run_cases(cases, workers, (lambda n: bar.update()) if bar else None, scheduler)
     if bar:
         bar.close()
     results = {c.key: res for c, res in done.items()}
@@ -246,7 +254,7 @@ def reproduce(tables=None, out_dir: str | Path | None = "results/reproduce", wor
         res = results[(r["delay_ms"], r["interval_cycles"], canonical_method(r["method"]))]
         r["ours_um"] = res["rms_um"]
         r["ours_clean_um"] = res["rms_clean_um"]
-        r["status"] = res["status"]
+        r["status"] = res["status"]                    # "safe-stop" / "diverged": no figure beside theirs
         r["diff_um"] = r["ours_um"] - r["published_um"]
         r["diff_pct"] = 100.0 * r["diff_um"] / r["published_um"]
         r["within"] = res["status"] == "ok" and abs(r["diff_pct"]) <= 100 * TOLERANCE

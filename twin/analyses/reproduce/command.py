@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from ..engine import add_engine_arguments, pool_from_args
 from .cases import reproduce
 from .report import format_report
 
@@ -13,7 +14,7 @@ __all__ = ["cli_main", "add_arguments", "run_command"]
 
 def cli_main(tables=None, out_dir: str | Path = "results/reproduce", workers: int = 2,
              duration_s: float | None = None, noise: str = "recording", stream=None, source: str = "sim",
-             camera: bool = False) -> int:
+             camera: bool = False, scheduler: str | None = None) -> int:
     """What ``twin reproduce [TABLE ...] [--out DIR]`` runs: prints the report, writes the files.
 
     Returns the exit status (0; bad table names raise :class:`~twin.errors.UsageError`).
@@ -22,7 +23,7 @@ def cli_main(tables=None, out_dir: str | Path = "results/reproduce", workers: in
     stream = stream or sys.stdout
     check_writable(Path(out_dir), "--out")
     result = reproduce(tables, out_dir, workers=workers, duration_s=duration_s, noise=noise, source=source,
-                       camera=camera)
+                       camera=camera, scheduler=scheduler)
     print(format_report(result, tables or None), file=stream)
     print(f"\nwrote {len(result.files)} files to {out_dir}", file=stream)
     return 0
@@ -37,11 +38,16 @@ def add_arguments(q, scenario_args) -> None:
     q.add_argument("--camera", action="store_true",
                    help="hw: measure the cells that have an interval through the rendered camera (slow)")
     q.add_argument("--out", default=None, metavar="DIR", help="default results/reproduce (hw: results/reproduce-hw)")
-    q.add_argument("--workers", type=int, default=2)
+    add_engine_arguments(q, workers_default=2)
     q.add_argument("--duration-s", type=float, default=None, help="simulated time per cell")
 
 
 def run_command(args) -> int:
+    from ...sim.provenance import write_provenance  # noqa: PLC0415
     out = args.out or ("results/reproduce-hw" if args.source == "hw" else "results/reproduce")
-    return cli_main(args.tables or None, out, workers=args.workers, duration_s=args.duration_s,
-                    source=args.source, camera=args.camera)
+    pool = pool_from_args(args)
+    pool.connect()
+    status = cli_main(args.tables or None, out, workers=pool.workers, duration_s=args.duration_s,
+                      source=args.source, camera=args.camera, scheduler=pool.address)
+    write_provenance(out, None, args)
+    return status

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -59,11 +58,11 @@ def _point_scenario(s, timing: TimingModel, n: int, noise_um: float, seed: int, 
 
 def _run_point(args) -> dict:
     from ...sim.loop import simulate  # noqa: PLC0415
-    from ...sim.metrics import compute_metrics  # noqa: PLC0415
+    from ...sim.metrics import compute_metrics, figure  # noqa: PLC0415
     s, = args
     m = compute_metrics(simulate(s))
-    return {"rms_um": m["rms_planar_error_um"],
-            "vision_um": (m["vision"] or {}).get("rms_measurement_error_um", float("nan")),
+    return {"rms_um": figure(m, "rms_planar_error_um"),      # NaN for a run stopped safely
+            "vision_um": figure(m["vision"] or {}, "rms_measurement_error_um"),
             "max_v": m["max_abs_voltage_v"]}
 
 
@@ -95,7 +94,7 @@ class TradeoffResult:
 
 def run_tradeoff(s, ns=DEFAULT_NS, cameras: list[CameraAccuracy] | None = None,
                  timing: TimingModel = TimingModel(), seeds: int = 3, duration_s: float | None = None,
-                 workers: int = 2, progress: bool = False) -> TradeoffResult:
+                 workers: int = 2, progress: bool = False, scheduler: str | None = None) -> TradeoffResult:
     """Sweep N for each camera; prediction, vision and total error; the optimum per camera."""
     s, notes = tradeoff_scenario(s)
     if cameras is None:
@@ -113,18 +112,9 @@ def run_tradeoff(s, ns=DEFAULT_NS, cameras: list[CameraAccuracy] | None = None,
     if progress:
         from ...progress import progress_bar  # noqa: PLC0415
         bar = progress_bar(len(jobs), "tradeoff", "run")
-    results = []
-    if workers > 1 and len(jobs) > 1:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            for r in ex.map(_run_point, jobs):
-                results.append(r)
-                if bar:
-                    bar.update()
-    else:
-        for job in jobs:
-            results.append(_run_point(job))
-            if bar:
-                bar.update()
+    from ..engine import Pool  # noqa: PLC0415
+    with Pool(workers, scheduler) as pool:
+        results = pool.map(_run_point, jobs, progress=bar.update if bar else None)
     if bar:
         bar.close()
     pred = np.full(len(ns), np.nan)
@@ -163,11 +153,11 @@ def _linear_rho(s, timing: TimingModel, n: int) -> float:
 def camera_check(s, timing: TimingModel, n: int, duration_s: float | None = None) -> dict:
     """The optimum re-run with the rendered camera (``averaging = N``), beside the emulation."""
     from ...sim.loop import simulate  # noqa: PLC0415
-    from ...sim.metrics import compute_metrics  # noqa: PLC0415
+    from ...sim.metrics import compute_metrics, figure  # noqa: PLC0415
     s, _ = tradeoff_scenario(s)
     e = _point_scenario(s, timing, n, 0.0, s.run.seed, duration_s)
     c = e.replace(sensor={"kind": "camera", "averaging": int(n)})
     m = compute_metrics(simulate(c))
-    return {"N": n, "total_um": m["rms_planar_error_um"],
+    return {"N": n, "total_um": figure(m, "rms_planar_error_um"),
             "vision_um": (m["vision"] or {}).get("rms_measurement_error_um"),
             "lost_frames": (m["vision"] or {}).get("lost_frames"), "wall_time_s": m["wall_time_s"]}
