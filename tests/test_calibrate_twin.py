@@ -103,7 +103,7 @@ def test_prototype_carries_the_recorded_calibration():
     assert rec["training_tables"] == list(TRAINING_TABLES)
 
 
-@pytest.mark.parametrize("args, words", [(["--duration-s", "0.5"], "warm-up"), (["--max-nfev", "0"], "max-nfev")])
+@pytest.mark.parametrize("args, words", [(["--duration-s", "0.5"], "warm-up"), (["--max-nfev", "-1"], "max-nfev")])
 def test_bad_arguments_exit_2_before_any_run(args, words, capsys):
     from twin.cli import main
     assert main(["calibrate-twin", *args]) == 2

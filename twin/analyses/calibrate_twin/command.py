@@ -124,7 +124,9 @@ def add_arguments(q, scenario_args) -> None:
     q.add_argument("--workers", type=int, default=2)
     q.add_argument("--duration-s", type=float, default=FIT_DURATION_S,
                    help=f"simulated time per cell (default {FIT_DURATION_S:g}; twin reproduce uses {DEFAULT_DURATION_S:g})")
-    q.add_argument("--max-nfev", type=int, default=30, help="most fit evaluations (each: one Jacobian batch too)")
+    q.add_argument("--max-nfev", type=int, default=30,
+                   help="most fit evaluations (each: one Jacobian batch too); 0: no search, the covariance and "
+                        "validation at the start values")
     q.add_argument("--start", choices=("fixed", "prototype"), default="fixed",
                    help="fixed: the documented start; prototype: scenarios/prototype.toml's values")
     q.add_argument("--no-validation", action="store_true", help="skip the validation runs")
@@ -135,8 +137,8 @@ def run_command(args) -> int:
     from ...paths import check_writable  # noqa: PLC0415
     if args.duration_s <= 1.0:
         raise UsageError(f"--duration-s {args.duration_s:g}: must exceed the prototype's 1 s warm-up")
-    if args.max_nfev < 1 or args.workers < 1:
-        raise UsageError("--max-nfev and --workers must be at least 1")
+    if args.max_nfev < 0 or args.workers < 1:
+        raise UsageError("--max-nfev must be at least 0 (0: no search) and --workers at least 1")
     check_writable(Path(args.out), "--out")
     c = calibrate(args.out, args.workers, args.duration_s, args.max_nfev, not args.no_validation, args.start,
                   stream=sys.stderr)

@@ -158,16 +158,22 @@ def fit(x0=None, workers: int = 2, duration_s: float = FIT_DURATION_S, max_nfev:
         r0, *rs = ev.residuals([x] + pts)
         return np.column_stack([(r - r0) / (p[i] - x[i]) for i, (r, p) in enumerate(zip(rs, pts))])
 
-    sol = least_squares(fun, x0, jac=jac, bounds=(lo, hi), x_scale=steps, max_nfev=max_nfev,
-                        diff_step=None, xtol=0.02, ftol=1e-3)
-    cov, _, s, dof = covariance(ev, sol.x)
+    if max_nfev == 0:
+        # no search: the covariance and the validation at the start itself (e.g. the
+        # prototype's values, checked at another duration than the one they were fitted at)
+        x_opt, nfev, message = x0, 0, "not searched (max_nfev 0): covariance at the start values"
+    else:
+        sol = least_squares(fun, x0, jac=jac, bounds=(lo, hi), x_scale=steps, max_nfev=max_nfev,
+                            diff_step=None, xtol=0.02, ftol=1e-3)
+        x_opt, nfev, message = sol.x, sol.nfev, sol.message
+    cov, _, s, dof = covariance(ev, x_opt)
     sig_fit = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     corr = cov / np.outer(np.where(sig_fit > 0, sig_fit, 1), np.where(sig_fit > 0, sig_fit, 1))
-    values = to_values(sol.x)
+    values = to_values(x_opt)
     sigma = {p.name: (values[p.name] * sig if p.scale == "log" else sig) for p, sig in zip(PARAMETERS, sig_fit)}
-    r = ev.residuals([sol.x])[0]
-    return FitResult(sol.x, values, sigma, sig_fit, corr, r, float(np.sqrt(np.mean(r ** 2))), s, dof, sol.nfev,
-                     ev.n_runs, sol.message, rows, ev.results([sol.x])[0])
+    r = ev.residuals([x_opt])[0]
+    return FitResult(x_opt, values, sigma, sig_fit, corr, r, float(np.sqrt(np.mean(r ** 2))), s, dof, nfev,
+                     ev.n_runs, message, rows, ev.results([x_opt])[0])
 
 
 def _describe(x) -> str:

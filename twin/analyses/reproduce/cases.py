@@ -54,6 +54,7 @@ class Case(NamedTuple):
     camera: bool = False
     overrides: tuple = ()          # ((section, ((key, value), ...)), ...): hashable, picklable
     seed: int = 0
+    extra_delay_ms: float = 0.0    # simulation cells: latency added to every cell's vision delay
 
     @property
     def key(self) -> tuple:
@@ -73,7 +74,8 @@ def method_overrides(method: str, corrector_gain: float = CORRECTOR_GAIN_V_PER_M
 
 def case_scenario(delay_ms: float, interval_cycles: int, method: str, duration_s: float = DEFAULT_DURATION_S,
                   noise: str = "recording", corrector_gain: float | None = CORRECTOR_GAIN_V_PER_MM, seed: int = 0,
-                  source: str = "sim", camera: bool = False, overrides: tuple | dict = ()):
+                  source: str = "sim", camera: bool = False, overrides: tuple | dict = (),
+                  extra_delay_ms: float = 0.0):
     """The scenario of one table cell.
 
     ``source = "sim"``: the default scenario on the transfer-function plant.  ``"hw"``: the
@@ -81,7 +83,9 @@ def case_scenario(delay_ms: float, interval_cycles: int, method: str, duration_s
     emulated vision, or the rendered camera with ``camera`` wherever the cell has an interval
     (a camera cannot give a frame every 2 ms: continuous cells stay on the emulated sensor, as
     the prototype's own continuous baseline ran without vision timing).  ``corrector_gain``
-    None: the source's own (1 V/mm; the prototype file's).
+    None: the source's own (1 V/mm; the prototype file's).  ``extra_delay_ms`` (simulation
+    cells): a latency of the dissertation's emulator beyond the cell's stated delay, the
+    hypothesis :func:`reproduce` can test for the simulation tables' bias.
     """
     from ...scenario import load_scenario  # noqa: PLC0415
     if source == "hw":
@@ -98,8 +102,8 @@ def case_scenario(delay_ms: float, interval_cycles: int, method: str, duration_s
         run={"duration_s": float(duration_s), "seed": int(seed)},
         plant={"kind": "transfer-function"},
         machine={"friction": "light"},
-        sensor={"kind": "emulated", "delay_ms": float(delay_ms), "interval_cycles": int(interval_cycles),
-                "noise_um": float(sensor_noise)},
+        sensor={"kind": "emulated", "delay_ms": float(delay_ms) + float(extra_delay_ms),
+                "interval_cycles": int(interval_cycles), "noise_um": float(sensor_noise)},
         controller={**method_overrides(method, gain), "kc": 10.0, "ti_s": 0.05, "model": "auto"},
     )
 
@@ -126,7 +130,7 @@ def run_case(case: tuple) -> dict:
     from ...sim.metrics import compute_metrics, figure  # noqa: PLC0415
     c = Case(*case)
     s = case_scenario(c.delay_ms, c.interval_cycles, c.method, c.duration_s, c.noise, c.corrector_gain, c.seed,
-                      c.source, c.camera, c.overrides)
+                      c.source, c.camera, c.overrides, c.extra_delay_ms)
     r = simulate(s)
     m = compute_metrics(r)
     if r.status != "ok":                 # stopped safely: no tracking figure to set beside the table's
@@ -200,7 +204,8 @@ def _progress(total: int, enabled: bool):
 def reproduce(tables=None, out_dir: str | Path | None = "results/reproduce", workers: int = 2,
               duration_s: float | None = None, noise: str = "recording",
               corrector_gain: float | None = None, progress: bool = True, source: str = "sim",
-              camera: bool = False, overrides: tuple | dict = (), scheduler: str | None = None) -> ReproduceResult:
+              camera: bool = False, overrides: tuple | dict = (), scheduler: str | None = None,
+              extra_delay_ms: float = 0.0) -> ReproduceResult:
     """Re-run the published tables of ``source`` and compare them with the published numbers.
 
     Parameters
@@ -226,6 +231,9 @@ def reproduce(tables=None, out_dir: str | Path | None = "results/reproduce", wor
         Hardware cells with an interval measured through the rendered camera (slow).
     overrides : dict
         ``{section: {key: value}}`` applied to the prototype (hardware cells).
+    extra_delay_ms : float
+        Simulation cells: latency added to every cell's vision delay (the bias hypothesis of
+        an emulator later than its stated delay; 0 = the tables' delays as printed).
     """
     from ...errors import UsageError  # noqa: PLC0415
     if source not in SOURCES:
@@ -238,13 +246,18 @@ def reproduce(tables=None, out_dir: str | Path | None = "results/reproduce", wor
         raise UsageError(f"unknown table {', '.join(bad)}: the {kind} tables are {', '.join(known)}")
     if noise not in ("recording", "sensor"):
         raise UsageError(f"noise = {noise!r}: allowed 'recording', 'sensor'")
+    if extra_delay_ms and source != "sim":
+        raise UsageError("--extra-delay-ms is a hypothesis about the simulation tables' emulator: use --source sim")
+    if not 0.0 <= float(extra_delay_ms) <= 1000.0:
+        raise UsageError(f"--extra-delay-ms {extra_delay_ms:g}: must be within 0..1000 ms")
     if camera and source != "hw":
         raise UsageError("--camera needs --source hw (the simulation tables run on the transfer-function plant)")
     duration_s = DEFAULT_DURATION_S if duration_s is None else float(duration_s)
     frozen = freeze_overrides(overrides)
     rows = published_rows(tables, source)
     keys = sorted({(r["delay_ms"], r["interval_cycles"], canonical_method(r["method"])) for r in rows})
-    cases = [Case(d, i, m, duration_s, noise, corrector_gain, source, camera, frozen) for d, i, m in keys]
+    cases = [Case(d, i, m, duration_s, noise, corrector_gain, source, camera, frozen, 0, float(extra_delay_ms))
+             for d, i, m in keys]
     bar = _progress(len(cases), progress)
     done = run_cases(cases, workers, (lambda n: bar.update()) if bar else None, scheduler)
     if bar:
@@ -260,7 +273,8 @@ def reproduce(tables=None, out_dir: str | Path | None = "results/reproduce", wor
         r["within"] = res["status"] == "ok" and abs(r["diff_pct"]) <= 100 * TOLERANCE
     outside = [r for r in rows if not r["within"]]
     trends = check_trends(rows, source)
-    result = ReproduceResult(rows, trends, outside, _settings(source, duration_s, noise, corrector_gain, camera, frozen))
+    result = ReproduceResult(rows, trends, outside, _settings(source, duration_s, noise, corrector_gain, camera, frozen,
+                                                                 extra_delay_ms))
     if out_dir is not None:
         result.files = write_outputs(result, Path(out_dir), tables)
     return result
@@ -273,14 +287,14 @@ def freeze_overrides(overrides) -> tuple:
     return tuple(sorted((sec, tuple(sorted(kv.items()))) for sec, kv in dict(overrides).items()))
 
 
-def _settings(source, duration_s, noise, corrector_gain, camera, overrides) -> dict:
+def _settings(source, duration_s, noise, corrector_gain, camera, overrides, extra_delay_ms=0.0) -> dict:
     if source == "sim":
         gain = CORRECTOR_GAIN_V_PER_MM if corrector_gain is None else corrector_gain
         return {"source": "sim", "duration_s": duration_s, "warmup_s": 1.0, "noise": noise,
                 "recording_noise_um": RECORDING_NOISE_UM if noise == "recording" else 0.0,
                 "sensor_noise_um": SENSOR_NOISE_UM if noise == "sensor" else 0.0,
                 "corrector_gain_v_per_mm": gain, "plant": "Eq. 5.2", "model": "Eq. 5.3",
-                "kc_v_per_mm": 10.0, "ti_s": 0.05, "tolerance": TOLERANCE}
+                "kc_v_per_mm": 10.0, "ti_s": 0.05, "tolerance": TOLERANCE, "extra_delay_ms": float(extra_delay_ms)}
     s = prototype(overrides)
     m, c = s.machine, s.controller
     return {"source": "hw", "scenario": PROTOTYPE_SCENARIO, "duration_s": duration_s, "warmup_s": s.run.warmup_s,

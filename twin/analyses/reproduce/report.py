@@ -12,7 +12,7 @@ import numpy as np
 
 from .published import HW_TABLES, SIM_TABLES, TABLE_TITLES, TOLERANCE
 
-__all__ = ["ReproduceResult", "format_table", "format_report", "write_outputs"]
+__all__ = ["ReproduceResult", "format_table", "format_report", "bias_line", "write_outputs"]
 
 
 @dataclass
@@ -72,7 +72,19 @@ def _header(st: dict) -> str:
     return (f"twin reproduce: transfer-function plant (Eq. 5.2), model Eq. 5.3, PI Kc = 10 V/mm, Ti = 0.05 s, "
             f"0.2 Hz 2 mm p-p sine, {st['duration_s']:g} s per run ({st['warmup_s']:g} s warm-up), "
             f"noise: {st['noise']} ({max(st['recording_noise_um'], st['sensor_noise_um']):g} um/axis), "
-            f"corrector Kp2 = {st['corrector_gain_v_per_mm']:g} V/mm")
+            f"corrector Kp2 = {st['corrector_gain_v_per_mm']:g} V/mm"
+            + (f"; emulator {st['extra_delay_ms']:g} ms later than each cell's delay (hypothesis)"
+               if st.get("extra_delay_ms") else ""))
+
+
+def bias_line(rows: list, near: float = 0.2) -> str:
+    """The tables' bias in one line: mean difference and cells within +-``near`` (20 %)."""
+    pct = np.array([r["diff_pct"] for r in rows if r.get("status", "ok") == "ok"], dtype=float)
+    pct = pct[np.isfinite(pct)]
+    if not len(pct):
+        return "Bias: no cell with a figure"
+    return (f"Bias: mean difference {np.mean(pct):+.1f}%, median {np.median(pct):+.1f}%; "
+            f"{int(np.sum(np.abs(pct) <= 100 * near))}/{len(rows)} cells within +-{100 * near:.0f}%")
 
 
 def format_report(result: ReproduceResult, tables=None) -> str:
@@ -86,6 +98,7 @@ def format_report(result: ReproduceResult, tables=None) -> str:
                  else "Orderings (the hardware's findings):")
     for name, ok, detail in result.trends:
         parts.append(f"  [{'holds' if ok else 'fails'}] {name}: {detail}")
+    parts.append(bias_line(result.rows))
     if result.outside:
         parts.append("Cells outside +-40%:")
         for r in result.outside:
