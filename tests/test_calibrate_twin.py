@@ -95,12 +95,14 @@ def test_covariance_of_a_known_jacobian(rng):
 
 
 def test_prototype_carries_the_recorded_calibration():
-    """scenarios/prototype.toml holds the values `twin calibrate-twin` fitted (docs/prototype-calibration.json)."""
-    rec = json.loads((ROOT / "docs" / "prototype-calibration.json").read_text())
+    """scenarios/prototype.toml holds the values `twin calibrate-twin` fitted (the search at 6 s per
+    cell, docs/prototype-calibration-fit-6s.json) and checked at 20 s (docs/prototype-calibration.json)."""
     s = prototype()
-    for name, p in rec["parameters"].items():
-        assert getattr(getattr(s, p["section"]), name) == pytest.approx(p["value"], rel=2e-3), name
-    assert rec["training_tables"] == list(TRAINING_TABLES)
+    for record in ("prototype-calibration-fit-6s.json", "prototype-calibration.json"):
+        rec = json.loads((ROOT / "docs" / record).read_text())
+        for name, p in rec["parameters"].items():
+            assert getattr(getattr(s, p["section"]), name) == pytest.approx(p["value"], rel=2e-3), (record, name)
+        assert rec["training_tables"] == list(TRAINING_TABLES)
 
 
 @pytest.mark.parametrize("args, words", [(["--duration-s", "0.5"], "warm-up"), (["--max-nfev", "-1"], "max-nfev")])
