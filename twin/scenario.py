@@ -159,6 +159,12 @@ class SensorConfig:
     display_refresh_hz: float = _f(60.0, 1.0, 1000.0, "LCD refresh rate")
     target: str = _c("disc", ("disc", "ring", "cross"), "target shape drawn on the LCD")
     target_radius_px: float = _f(6.0, 1.0, 60.0, "target radius in LCD pixels")
+    roi_px: int = _f(0, 0, 1280, "region of interest: side of the window read out around the expected target, "
+                     "camera pixels (0: the full frame)")
+    render_worker: str = _c("auto", ("auto", "process", "thread", "off"),
+                            "where camera frames are rendered and measured: beside the loop in a thread or a "
+                            "process (auto: a thread, with 2+ cores and a delay), or in the loop (off); the same "
+                            "numbers every way")
     # vision faults (camera and emulated alike; the encoder path has none)
     drop_probability: float = _f(0.0, 0.0, 1.0, "probability that a measurement is lost on its way (never released)")
     delay_jitter_ms: float = _f(0.0, 0.0, 5000.0, "each measurement's delay varies uniformly within +- this "
@@ -209,7 +215,8 @@ class ControllerConfig:
     map_spacing_mm: float = _f(2.5, 0.1, 100.0, "fusion: knot spacing of the learned pitch and cross tables")
     drift_um_per_sqrt_s: float = _f(0.05, 0.0, 100.0, "fusion: random-walk intensity of the offset beyond its "
                                     "learned rate of drift (thermal)")
-    gate_sigma: float = _f(5.0, 1.0, 1e6, "fusion: innovation gate, standard deviations")
+    gate_sigma: float = _f(5.0, 1.0, 1e6, "fusion: innovation gate, standard deviations (off with "
+                           "innovation_gate_um = 0)")
     reversal_compensation: bool = field(default=True, metadata={
         "doc": "fusion / compensation: drive through the lost motion and switch the friction feedforward at each "
                "reversal of the a priori reference"})

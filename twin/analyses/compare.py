@@ -29,6 +29,13 @@ counted beside.  ``@continuous`` vision and ``encoder-pi`` are fault-free.
 Besides the table and ``compare.png`` it writes ``learning.png`` (error per period of the
 reference: the learning curve) when the run holds two periods or more, and, when the
 scenario has ``sensor.blackouts``, prints how each set-up fares once vision is lost.
+
+The runs (each set-up, and each circle the other way round) go in parallel over the task
+engine (:class:`~twin.analyses.engine.Pool`: ``--workers`` local processes, default the
+cores this process may use, or a Dask cluster with ``--scheduler``), the rendered ones
+first so the cheap ones fill in at the end; the table is in the order asked for and every
+number is the one a serial run gives (each run is one deterministic simulation, wherever
+it runs).
 """
 
 from __future__ import annotations
@@ -42,8 +49,9 @@ import numpy as np
 
 from ..errors import UsageError
 from ..paths import atomic_write_text, check_writable
-from ..progress import cycle_progress
+from ..progress import cycle_progress, progress_bar
 from ..scenario import PATH_PREDICTIONS, Scenario, axis_pair, load_scenario, no_vision_faults
+from .compare_plot import plot_compare
 from .learning import format_per_period, plot_learning, vision_loss_summary
 
 __all__ = ["setup_overrides", "parse_setups", "compare", "format_table", "plot_compare", "DEFAULT_SETUPS",
@@ -116,8 +124,39 @@ def _needs_table(overrides: dict) -> bool:
     return overrides.get("controller", {}).get("compensation") == TABLE_TO_MEASURE
 
 
-def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None, both_directions: bool = False,
-            table_path: Path | None = None):
+def _simulate(task):
+    """One run (a pool task): ``(index, label, scenario[, progress])`` -> ``(index, label, RunResult)``."""
+    from ..sim.loop import simulate  # noqa: PLC0415
+    i, label, sc = task[:3]
+    return i, label, simulate(sc, progress=task[3] if len(task) > 3 else None)
+
+
+def _run_all(tasks, progress=None, pool=None, done=None) -> list:
+    """The RunResult of every ``(label, scenario)`` in ``tasks``, in their order: here one after
+    another (stopping after a run Ctrl-C interrupted: the list is then shorter), or on
+    ``pool`` (a :class:`~twin.analyses.engine.Pool`), the rendered runs first (the long ones:
+    the engine starts them in the order handed over)."""
+    if pool is None or (not pool.remote and (pool.workers <= 1 or len(tasks) <= 1)):
+        results = []
+        for i, (label, sc) in enumerate(tasks):
+            results.append(_simulate((i, label, sc, progress(label, i, len(tasks)) if progress else None))[2])
+            if done:
+                done(label)
+            if results[-1].interrupted:
+                break
+        return results
+    order = sorted(range(len(tasks)), key=lambda i: tasks[i][1].sensor.kind != "camera")
+    results = [None] * len(tasks)
+    with pool:
+        for i, label, r in pool.map_unordered(_simulate, [(i, *tasks[i]) for i in order]):
+            results[i] = r
+            if done:
+                done(label)
+    return results
+
+
+def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None, both_directions: bool = False, workers: int = 1,
+            done=None, pool=None, table_path: Path | None = None):
     """Run every set-up; returns a list of (name, RunResult, metrics).
 
     On a circle each metrics dict gains ``"circle"``: G (and, with ``both_directions``,
@@ -128,9 +167,19 @@ def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None, both_directions: 
     runs a calibration pass (``twin calibrate``) and writes its table to ``table_path``
     (default a temporary folder); every other set-up is checked before it.
     ``progress(name, i, n)`` gets i = -1 for that pass.
+
+    Parameters
+    ----------
+    progress : callable, optional
+        ``progress(label, i, n) -> cycle callback`` for a serial run (one bar per run).
+    workers : int
+        Local worker processes to run on; 1: one run after another here.
+    done : callable, optional
+        ``done(label)`` as each run finishes (a parallel run's progress).
+    pool : twin.analyses.engine.Pool, optional
+        The engine to run on instead (a Dask cluster, ``--scheduler``).
     """
     from ..sim.assembly import load_compensation  # noqa: PLC0415
-    from ..sim.loop import simulate  # noqa: PLC0415
     from ..sim.metrics import compute_metrics  # noqa: PLC0415
     from ..sim.safety import check_scenario  # noqa: PLC0415
     from .circular.evaluation import reverse_direction  # noqa: PLC0415
@@ -161,20 +210,29 @@ def compare(s: Scenario, setups=DEFAULT_SETUPS, progress=None, both_directions: 
             if _needs_table(o):
                 o["controller"]["compensation"] = str(path)
     runs, reverse = check(overrides)
-    total = len(runs) + len(reverse)
+    # every run: each set-up, then its circle the other way round
+    tasks, where = [], []
+    for name, sc in runs:
+        where.append(len(tasks))
+        tasks.append((name, sc))
+        if name in reverse:
+            tasks.append((f"{name} ({reverse[name].trajectory.direction})", reverse[name]))
+    if pool is None and workers > 1:
+        from .engine import Pool  # noqa: PLC0415
+        pool = Pool(workers)
+    results = _run_all(tasks, progress, pool, done)
     out = []
-    for i, (name, sc) in enumerate(runs):
-        r = simulate(sc, progress=progress(name, i, total) if progress else None)
+    for (name, _), i in zip(runs, where):
+        if i >= len(results):
+            break                      # Ctrl-C: the set-ups done so far, the last one marked interrupted
+        r = results[i]
+        back = results[i + 1] if name in reverse and i + 1 < len(results) else None
         m = compute_metrics(r)
         if circle:
-            back = None
-            if name in reverse:
-                label = f"{name} ({reverse[name].trajectory.direction})"
-                back = simulate(reverse[name], progress=progress(label, len(runs) + i, total) if progress else None)
             m["circle"] = _circle_columns(r, back)
         out.append((name, r, m))
-        if r.interrupted or (back is not None and back.interrupted if circle else False):
-            break                      # Ctrl-C: the set-ups done so far, this one marked interrupted
+        if r.interrupted or (back is not None and back.interrupted):
+            break
     return out
 
 
@@ -285,84 +343,6 @@ def write_csv(rows, path: Path) -> None:
     tmp.replace(path)
 
 
-def _radial_panel(ax, rows) -> list[bool]:
-    """On a circle: each set-up's radial deviation (um) over its last revolution about its
-    least-squares centre (a ballbar's view), on a ring scale; a run with less than one
-    revolution after its warm-up is shown about the circle's nominal centre (a centre fitted
-    to part of a circle is not one).  Returns which set-ups are off the chart (not finite,
-    or off the circle by more than a tenth of the radius)."""
-    from .circular.evaluation import DIVERGED_SHARE, Trace, last_revolution, lsq_circle, radial_deviation  # noqa: PLC0415
-    from .circular.plots import ring_axes, ring_scale  # noqa: PLC0415
-    t = rows[0][1].scenario.trajectory
-    radius, nominal = t.radius_mm * 1e-3, np.asarray(t.center_mm) * 1e-3
-    curves, off, whole = [], [], True
-    for name, r, m in rows:
-        if m.get("status") == "safe-stop":       # no circle to draw: named in the legend only
-            off.append(True)
-            curves.append((None, None))
-            continue
-        tr = last_revolution(r)
-        if tr is None:
-            whole = False
-            keep = r.t_s >= r.scenario.run.warmup_s
-            tr = Trace(r.scenario.trajectory.direction, r.true_m[keep], r.reference_m[keep])
-        ok = tr.xy_m.size > 0 and np.all(np.isfinite(tr.xy_m))
-        centre = (lsq_circle(tr.xy_m)[0] if whole else nominal) if ok else None
-        th, dr = radial_deviation(tr.xy_m, centre, radius) if ok else (None, None)
-        off.append(not ok or float(np.max(np.abs(dr))) > DIVERGED_SHARE * radius)
-        curves.append((th, None if off[-1] else dr * 1e6))
-    shown = [dr for _, dr in curves if dr is not None]
-    scale = ring_scale(min(map(np.min, shown)), max(map(np.max, shown))) if shown else (-1.0, 1.0, 0.5)
-    ring_axes(ax, scale)
-    for i, ((name, r, m), (th, dr)) in enumerate(zip(rows, curves)):
-        colour = f"C{i % 10}"
-        if dr is None:
-            stopped = m.get("status") == "safe-stop"
-            ax.plot([], [], color=colour, lw=1,                                       # a status, not a figure
-                    label=f"{name} (safe stop at {m['stop_time_s']:.2f} s)" if stopped else f"{name} (off this chart)")
-            continue
-        g = (m.get("circle") or {}).get("G_um", {}).get(r.scenario.trajectory.direction)
-        if whole:                      # one revolution: drawn by angle, closed
-            order = np.argsort(th)
-            th, dr = np.append(th[order], th[order][0]), np.append(dr[order], dr[order][0])
-        ax.plot(th, dr, color=colour, lw=1, label=f"{name} (G {g:.1f} um)" if g is not None else name)
-    what = (f"last revolution, {t.direction}, about the LSQ centre" if whole else
-            f"{t.direction}, less than one revolution after the warm-up: about the nominal centre")
-    ax.set_title(f"radial deviation, {scale[2]:g} um / division\n({what})", fontsize=9)
-    return off
-
-
-def plot_compare(rows, path: Path) -> float:
-    """The tool path beside the planar error against time; returns the deviation factor.
-
-    The path panel: on a circle, the radial deviation in um on a polar ring scale (what a
-    ballbar shows, :func:`_radial_panel`); on one axis, the deviation against position;
-    otherwise the path with every set-up's deviation magnified by one factor.  Set-ups
-    that did not complete (diverged, stopped) are left out of the path panel and the main
-    error panel's scale and shown in a panel of their own below it.  The panels are
-    :mod:`twin.sim.plotting`'s, so ``twin run``'s plot reads the same.
-    """
-    from ..sim.deviation import magnification  # noqa: PLC0415
-    from ..sim.plotting import Drawn, comparison_error_panels, path_panel, plt, save_figure  # noqa: PLC0415
-    runs = [Drawn(name, r, m, f"C{i % 10}") for i, (name, r, m) in enumerate(rows)]
-    factor = magnification((d.result, d.metrics) for d in runs)
-    circle = rows[0][1].scenario.trajectory.kind == "circle"
-    bad = any(not d.ok for d in runs)
-    fig = plt.figure(figsize=(14, 7), layout="constrained")
-    if circle:             # the layout engine leaves a polar axes' title no room of its own
-        fig.get_layout_engine().set(rect=(0.0, 0.0, 1.0, 0.95))
-    grid = fig.add_gridspec(2 if bad else 1, 2, width_ratios=[1, 1.35], height_ratios=[3, 1] if bad else [1])
-    ax_path = fig.add_subplot(grid[:, 0], projection="polar" if circle else None)
-    if circle:
-        _radial_panel(ax_path, rows)
-        ax_path.legend(fontsize=6, loc="center", framealpha=0.9)      # in the ring scale's hole
-    else:
-        path_panel(ax_path, runs, factor)
-    comparison_error_panels(fig, grid[0, 1], grid[1, 1] if bad else None, runs, rows[0][1].scenario.name)
-    save_figure(fig, path, dpi=120)
-    return factor
-
-
 def add_arguments(q, scenario_args) -> None:
     scenario_args(q)
     q.add_argument("--controllers", default=None, metavar="A,B,...",
@@ -372,6 +352,8 @@ def add_arguments(q, scenario_args) -> None:
     q.add_argument("--rerun", metavar="FILE.rrd", help="also write a recording with every tool path")
     q.add_argument("--one-direction", action="store_true",
                    help="on a circle, run each set-up in the scenario's direction only (no H, G of that direction)")
+    from .engine import add_engine_arguments  # noqa: PLC0415
+    add_engine_arguments(q, workers_default=None)
 
 
 def main_run(rows):
@@ -401,6 +383,9 @@ def run_command(args) -> int:
     check_writable(out, "--out")
     check_writable(args.rerun, "--rerun", is_dir=False)
     note_replaced(out, s)
+    from ..sensing.frame_worker import usable_cores  # noqa: PLC0415
+    from .engine import pool_from_args  # noqa: PLC0415
+    pool = pool_from_args(args, default_workers=usable_cores())       # a bad --workers / --scheduler: exit 2
 
     def progress(name, i, n):
         if i < 0:
@@ -410,7 +395,15 @@ def run_command(args) -> int:
 
     table_path = out / "compensation.json"
     calibrated = any(_needs_table(setup_overrides(name, s)) for name in setups)
-    rows = compare(s, setups, progress, both_directions=not args.one_direction, table_path=table_path)
+    if pool.remote or pool.workers > 1:
+        n_runs = len(setups) * (2 if s.trajectory.kind == "circle" and not args.one_direction else 1)
+        pool.connect()                                                 # a wrong address fails before any run
+        bar = progress_bar(n_runs, f"{n_runs} runs on {pool.describe(n_runs)}", "run")
+        rows = compare(s, setups, both_directions=not args.one_direction, pool=pool,
+                       table_path=table_path, done=lambda label: bar.update(1))
+        bar.close()
+    else:
+        rows = compare(s, setups, progress, both_directions=not args.one_direction, table_path=table_path)
     out.mkdir(parents=True, exist_ok=True)
     if calibrated:
         from ..sim.assembly import load_compensation  # noqa: PLC0415

@@ -33,6 +33,8 @@ Examples
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..lti import ArxFit, DiscreteTF
@@ -72,25 +74,41 @@ class CoulombTF(DiscreteTF):
         # the threshold on the velocity increment: friction voltage through the numerator
         self._friction = self._coulomb_v * float(np.sum(self.num))
 
+    _VIEWS = DiscreteTF._VIEWS + ("_dy_head", "_dy_new", "_dy_old", "_dv_tail", "_dv1")
+
     def reset(self, y0: float = 0.0) -> None:
-        super().reset(y0)
         self._dy = np.zeros(max(len(self.den_velocity) - 1, 1))
+        self._dy_last = 0.0
+        super().reset(y0)
         self._y_now = float(y0)
+
+    def _bind_views(self) -> None:
+        super()._bind_views()
+        self._dy_head = self._dy[: len(self.den_velocity) - 1]
+        self._dy_new, self._dy_old = self._dy[1:], self._dy[:-1]
+        self._dv_tail = self.den_velocity[1:]
+        # one velocity pole (Eq. 5.1's structure): its product on floats, as a 1-long dot makes it
+        self._dv1 = float(self.den_velocity[1]) if len(self.den_velocity) == 2 else None
 
     @property
     def output(self) -> float:
         return self._y_now
 
     def step(self, u: float) -> float:
-        self._u[1:] = self._u[:-1]
+        self._u_new[:] = self._u_old
         self._u[0] = u
-        free = float(self.num @ self._u[self.delay - 1:] - self.den_velocity[1:] @ self._dy[: len(self.den_velocity) - 1])
+        # fixed views and ndarray.dot (see DiscreteTF.step): the same numbers, a third the cost
+        if self._dv1 is not None:
+            free = float(self.num.dot(self._u_tail)) - self._dv1 * self._dy_last
+        else:
+            free = float(self.num.dot(self._u_tail) - self._dv_tail.dot(self._dy_head))
         if abs(free) <= self._friction:
             dy = 0.0
         else:
-            dy = free - np.copysign(self._friction, free)
-        self._dy[1:] = self._dy[:-1]
-        self._dy[0] = dy
+            dy = free - math.copysign(self._friction, free)
+        if len(self._dy) > 1:
+            self._dy_new[:] = self._dy_old
+        self._dy[0] = self._dy_last = dy
         self._y_now += dy
         return self._y_now
 
