@@ -187,3 +187,15 @@ def test_bias_line_counts_cells_near_the_table():
     rows = [{"diff_pct": p, "status": "ok"} for p in (-30.0, -10.0, 5.0, 19.9)] + [{"diff_pct": float("nan"),
                                                                                     "status": "safe-stop"}]
     assert bias_line(rows).endswith("3/5 cells within +-20%") and "mean difference -3.8%" in bias_line(rows)
+
+
+def test_the_breakaway_is_what_keeps_interpolation_from_the_hardware():
+    """README, cells outside +-40 % (group 2): interp2 + corrector at 100 ms | 50 is 1.7x the
+    hardware's 24.19 um with the fitted breakaway and within 40 % of it with none; the breakaway
+    costs interpolation far more than it costs ZOH (6 s per run: the 20 s figures are 41.7 and 18.0)."""
+    def cell(method, overrides=()):
+        return run_case(Case(100, 50, method, 6.0, "recording", None, "hw", False, overrides))["rms_um"]
+    none = (("machine", (("stiction_ratio", 1.0),)),)
+    fitted, without = cell("interp2_m"), cell("interp2_m", none)
+    assert fitted > 1.4 * 24.19 and abs(without / 24.19 - 1) <= 0.4, (fitted, without)
+    assert fitted / without > 1.5 * cell("zoh") / cell("zoh", none)
