@@ -3,10 +3,9 @@
 import numpy as np
 import pytest
 
-from twin.errors import ScenarioError
 from twin.machine.drive import ActuationDelay
 from twin.machine.table import XYTable
-from twin.scenario import MachineConfig, load_scenario
+from twin.scenario import MachineConfig
 
 DT = 0.002
 
@@ -70,6 +69,12 @@ def test_identification_sees_latency_and_friction_level():
     assert _cache_key(MachineConfig(coulomb_friction_v=0.1)) != base
 
 
-def test_a_friction_value_with_a_schedule_is_refused():
-    with pytest.raises(ScenarioError, match="coulomb_friction_v"):
-        load_scenario("drifting-plant", ["machine.coulomb_friction_v=0.1"])
+def test_a_fitted_sliding_friction_holds_in_its_own_state_only():
+    """coulomb_friction_v replaces machine.friction's preset; a schedule's other states take theirs."""
+    from twin.machine.drive import FRICTION_PRESETS
+    table = XYTable(MachineConfig(friction="light", coulomb_friction_v=0.05, friction_schedule=[[0.5, "dry"]]))
+    assert table._sliding_friction_n == pytest.approx(table.drive.force_per_volt * 0.05)
+    table.set_friction("dry")
+    assert table._sliding_friction_n == pytest.approx(table.drive.torque_to_force(FRICTION_PRESETS["dry"].coulomb_nm))
+    table.set_friction("light")
+    assert table._sliding_friction_n == pytest.approx(table.drive.force_per_volt * 0.05)

@@ -124,7 +124,8 @@ class MachineConfig:
     thermal_ramp_ppm_per_s: float = _f(0.0, -100.0, 100.0, "screw growth rate during the run")
     friction: str = _c("light", FRICTION_PRESETS, "lubrication state (App. F)")
     coulomb_friction_v: float = _f(-1.0, -1.0, 10.0, "screw/nut sliding friction as the motor voltage that "
-                                   "balances it (-1: the lubrication preset's; a measured or fitted drive)")
+                                   "balances it (-1: the lubrication preset's; a measured or fitted drive), in "
+                                   "machine.friction's state (a friction_schedule's other states take their presets)")
     stiction_ratio: float = _f(1.0, 1.0, 20.0, "screw/nut breakaway friction over sliding friction (Stribeck)")
     stribeck_velocity_mm_s: float = _f(0.1, 0.001, 100.0, "velocity over which breakaway decays to sliding friction")
     friction_ripple_pct: float = _f(0.0, 0.0, 90.0, "screw/nut friction variation along the screw, +- percent")
@@ -458,9 +459,6 @@ def _check_consistency(s: Scenario):
     if s.sensor.averaging > max(1, s.sensor.interval_cycles):
         raise ScenarioError(f"sensor.averaging = {s.sensor.averaging} frames do not fit in an interval of "
                             f"{s.sensor.interval_cycles} cycles: average at most interval_cycles frames")
-    if s.machine.coulomb_friction_v >= 0 and s.machine.friction_schedule:
-        raise ScenarioError("machine.coulomb_friction_v sets the friction of one state, but machine.friction_schedule "
-                            "changes presets during the run: use one of them (coulomb_friction_v = -1 for presets)")
     if s.run.warmup_s >= s.run.duration_s:
         raise ScenarioError(f"run.warmup_s = {s.run.warmup_s} must be shorter than run.duration_s = {s.run.duration_s}")
     if s.plant.kind == "transfer-function" and s.sensor.kind == "camera":
