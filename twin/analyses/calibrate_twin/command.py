@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..reproduce.cases import DEFAULT_DURATION_S
+from ..reproduce.cases import DEFAULT_DURATION_S, DIVERGED_UM
 from ..reproduce.published import TOLERANCE, TRAINING_TABLES
 from .fit import FIT_DURATION_S, fit
 from .parameters import PARAMETERS, from_scenario
@@ -111,8 +111,11 @@ def format_calibration(c: dict) -> str:
 
 def _cell_line(x: dict) -> str:
     flag = "" if x["within"] else "  <- outside +-40%"
-    return (f"  Table {x['table']:>4} {str(x['delay_ms']) + ' ms|' + str(x['interval_cycles']):>11} {x['method']:>9}"
-            f"  ours {x['ours_um']:7.2f}  hardware {x['published_um']:7.2f}  {x['diff_pct']:+5.0f}%{flag}")
+    where = f"{x['table']:>4} {str(x['delay_ms']) + ' ms|' + str(x['interval_cycles']):>11} {x['method']:>9}"
+    if x["ours_um"] >= 0.999 * DIVERGED_UM:      # a stopped or diverged run: no figure, the fit counts it as 1 mm
+        return (f"  Table {where}  ours  (stopped or diverged; counted as {DIVERGED_UM:g} um)  "
+                f"hardware {x['published_um']:7.2f}{flag}")
+    return f"  Table {where}  ours {x['ours_um']:7.2f}  hardware {x['published_um']:7.2f}  {x['diff_pct']:+5.0f}%{flag}"
 
 
 def _effect(value: float, summary: dict) -> str:
