@@ -7,6 +7,7 @@ import csv
 import pytest
 
 from twin.errors import UsageError
+from twin.analyses.reproduce.cases import Case
 from twin.analyses.reproduce import (CORRECTOR_GAIN_V_PER_MM, SIM_TABLES, check_trends, cli_main, format_table,
                             method_overrides, published_rows, reproduce, run_case)
 
@@ -90,3 +91,111 @@ def test_cli_main_prints_ours_beside_published(tmp_path):
     assert cli_main(["6-9"], tmp_path, workers=2, duration_s=3.0, stream=buf) == 0
     out = buf.getvalue()
     assert "Table 6-9" in out and "Trends" in out
+
+
+# -- the hardware tables ------------------------------------------------------------------
+
+def test_hardware_rows_match_the_spec_file():
+    from pathlib import Path
+    spec = Path(__file__).resolve().parents[2] / "shared" / "spec" / "published_tables.csv"
+    if not spec.exists():
+        pytest.skip("spec folder not beside the checkout")
+    with open(spec) as fh:
+        theirs = sorted((r["table"], int(r["delay_ms"]), int(r["interval_cycles"]), r["method"], float(r["rms_um"]))
+                        for r in csv.DictReader(fh) if r["source"] == "hw")
+    ours = sorted((r["table"], r["delay_ms"], r["interval_cycles"], r["method"], r["published_um"])
+                  for r in published_rows(source="hw"))
+    assert ours == theirs and len(ours) == 99
+
+
+def test_hardware_tables_are_refused_where_they_do_not_exist():
+    with pytest.raises(UsageError, match="hardware tables"):
+        reproduce(["6-1"], out_dir=None, source="hw")
+    with pytest.raises(UsageError, match="--camera"):
+        reproduce(["5-1"], out_dir=None, camera=True)
+
+
+def test_the_camera_measures_only_cells_with_an_interval():
+    from twin.analyses.reproduce import case_scenario
+    assert case_scenario(100, 50, "interp2_m", 5.0, source="hw", camera=True).sensor.kind == "camera"
+    assert case_scenario(100, 0, "zoh", 5.0, source="hw", camera=True).sensor.kind == "emulated"
+    s = case_scenario(100, 50, "interp2_m", 5.0, source="hw")
+    assert (s.plant.kind, s.controller.model, s.controller.corrector_gain) == ("mujoco", "identified-linear", 1.0)
+
+
+def _hw_rows(values):
+    rows = _rows(values)
+    for r in rows:
+        r["source"], r["fit_set"] = "hw", "validation"
+    return rows
+
+
+def test_hardware_orderings_catch_a_broken_one():
+    good = {("6-3", 0, 50, "zoh"): 20.0, ("6-3", 0, 50, "foh"): 16.0, ("6-3", 0, 50, "soh"): 17.0,
+            ("6-3", 0, 50, "toh"): 15.0,
+            ("6-7", 100, 50, "zoh"): 58.0, ("6-7", 100, 50, "foh"): 74.0, ("6-7", 100, 50, "soh"): 70.0,
+            ("6-7", 100, 50, "toh"): 77.0,
+            ("6-15", 100, 50, "zoh"): 58.0, ("6-15", 100, 50, "interp2_m"): 24.0, ("6-15", 100, 50, "interp1_m"): 29.0}
+    names = ("extrapolation beats ZOH without delay (Table 6-3, 0 ms | 50)",
+             "extrapolation loses to ZOH under delay (Table 6-7)",
+             "interp2 + corrector is the best of Table 6-15 at 100 ms | 50")
+    trends = {n: ok for n, ok, _ in check_trends(_hw_rows(good), "hw")}
+    assert all(trends[n] for n in names)
+    for key, value, name in ((("6-3", 0, 50, "soh"), 21.0, names[0]), (("6-7", 100, 50, "foh"), 50.0, names[1]),
+                             (("6-15", 100, 50, "interp1_m"), 20.0, names[2])):
+        bad = dict(good)
+        bad[key] = value
+        assert not {n: ok for n, ok, _ in check_trends(_hw_rows(bad), "hw")}[name]
+
+
+def test_short_hardware_reproduction_marks_the_sets(tmp_path):
+    """Table 5-1 on the prototype, briefly: training cells marked, the CSV's source is hw, every
+    delayed cell at least twice the undelayed one (the hardware: 2.3x to 5x).  Six seconds is
+    one period after the warm-up: too short for the strict ordering between neighbouring
+    delays (400 and 500 ms swap), which the 20 s report checks."""
+    res = reproduce(["5-1"], out_dir=tmp_path, workers=2, duration_s=6.0, progress=False, source="hw")
+    assert {r["fit_set"] for r in res.rows} == {"training"}
+    ours = {r["delay_ms"]: r["ours_um"] for r in res.rows}
+    assert all(ours[d] >= 1.9 * ours[0] for d in (100, 200, 300, 400, 500)), ours
+    with open(tmp_path / "reproduce.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {r["source"] for r in rows} == {"hw"} and {r["fit_set"] for r in rows} == {"training"}
+    assert "training" in (tmp_path / "report.txt").read_text()
+
+
+# -- the simulation tables' bias (item 4 of issue 16) ---------------------------------------
+
+def test_extra_emulator_delay_is_a_simulation_hypothesis_only():
+    with pytest.raises(UsageError, match="--source sim"):
+        reproduce(["5-1"], out_dir=None, source="hw", extra_delay_ms=50.0)
+    with pytest.raises(UsageError, match="0..1000"):
+        reproduce(["5-1"], out_dir=None, extra_delay_ms=-2.0)
+
+
+def test_extra_emulator_delay_moves_the_delayed_cell_towards_the_table():
+    """The hypothesis' evidence in one cell: Table 5-1 at 100 ms is 7.7 um as printed against the
+    table's 11.89; 50 ms more latency in the emulator puts it within 20 % of it."""
+    from twin.analyses.reproduce import case_scenario
+    assert case_scenario(100, 0, "smith_zoh", 4.0, extra_delay_ms=50.0).sensor.delay_ms == 150.0
+    as_printed = run_case((100, 0, "smith_zoh", 6.0, "recording", 0.0))["rms_um"]
+    later = run_case(Case(100, 0, "smith_zoh", 6.0, "recording", 0.0, extra_delay_ms=50.0))["rms_um"]
+    assert as_printed < 0.8 * 11.89 and abs(later / 11.89 - 1) <= 0.2, (as_printed, later)
+
+
+def test_bias_line_counts_cells_near_the_table():
+    from twin.analyses.reproduce.report import bias_line
+    rows = [{"diff_pct": p, "status": "ok"} for p in (-30.0, -10.0, 5.0, 19.9)] + [{"diff_pct": float("nan"),
+                                                                                    "status": "safe-stop"}]
+    assert bias_line(rows).endswith("3/5 cells within +-20%") and "mean difference -3.8%" in bias_line(rows)
+
+
+def test_the_breakaway_is_what_keeps_interpolation_from_the_hardware():
+    """README, cells outside +-40 % (group 2): interp2 + corrector at 100 ms | 50 is 1.7x the
+    hardware's 24.19 um with the fitted breakaway and within 40 % of it with none; the breakaway
+    costs interpolation far more than it costs ZOH (6 s per run: the 20 s figures are 41.7 and 18.0)."""
+    def cell(method, overrides=()):
+        return run_case(Case(100, 50, method, 6.0, "recording", None, "hw", False, overrides))["rms_um"]
+    none = (("machine", (("stiction_ratio", 1.0),)),)
+    fitted, without = cell("interp2_m"), cell("interp2_m", none)
+    assert fitted > 1.4 * 24.19 and abs(without / 24.19 - 1) <= 0.4, (fitted, without)
+    assert fitted / without > 1.5 * cell("zoh") / cell("zoh", none)
