@@ -132,6 +132,9 @@ class FeedbackController:
         self._feedforward = (float(feedforward_v_per_m_s) * velocity
                              + float(friction_v) * np.tanh(velocity / friction_band_m_s))
         self._has_feedforward = bool(feedforward_v_per_m_s or friction_v)
+        # the same numbers as Python floats: two-element numpy arithmetic costs more than it does
+        self._reference_rows = np.asarray(reference, dtype=float).tolist()
+        self._feedforward_rows = self._feedforward.tolist()
 
     def reset(self, position_m) -> None:
         self.pi.reset()
@@ -141,8 +144,9 @@ class FeedbackController:
         """(voltage, feedback estimate) for cycle k from the released measurements and the
         encoder reading of cycle k."""
         y_hat = self.estimator.estimate(k, released, encoder_m)
-        ff = self._feedforward[k] if self._has_feedforward else 0.0
-        u = self.pi.update(self.reference[k] - y_hat, ff)
+        ff = self._feedforward_rows[k] if self._has_feedforward else 0.0
+        y = y_hat.tolist() if type(y_hat) is np.ndarray else [float(v) for v in y_hat]
+        u = self.pi.update([r - v for r, v in zip(self._reference_rows[k], y)], ff)
         self.estimator.after_control(k, u)
         return u, y_hat
 

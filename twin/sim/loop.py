@@ -69,27 +69,33 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
     # safety monitor stops on; numpy's warnings would only repeat it on stderr
     errstate = np.errstate(over="ignore", invalid="ignore")
     errstate.__enter__()
+    # the bound methods once: the loop body runs 500 times a simulated second
+    true_position, encoder_position, poll = plant.true_position_m, plant.encoder_position_m, sensor.poll
+    update, check, step = controller.update, monitor.check, plant.step
+    carriage_position = plant.carriage_position_m if has_carriage else None
     try:
         for k in range(n):
-            true[k] = plant.true_position_m()
-            enc[k] = plant.encoder_position_m()
-            released = sensor.poll(k, plant, ref[k])
-            u, y_hat = controller.update(k, released, enc[k])
+            r = ref[k]
+            true[k] = true_position()
+            e = encoder_position()
+            enc[k] = e
+            released = poll(k, plant, r)
+            u, y_hat = update(k, released, e)
             # the more specific diagnosis first: vision against encoder, then the loop
             reason = monitor.check_measurements(released, enc) if vision and released else None
             if reason is None:
-                reason = monitor.check(ref[k], y_hat, enc[k], u)
+                reason = check(r, y_hat, e, u)
             if reason is not None:
                 stop = k
                 break
             fb[k] = y_hat
             u_log[k] = u
             limited[k] = controller.limited
-            if has_carriage:
-                carriage[k] = plant.carriage_position_m()
+            if carriage_position is not None:
+                carriage[k] = carriage_position()
             if has_violation and k % VIOLATION_STRIDE == 0:
                 viol[k // VIOLATION_STRIDE] = plant.coupling_violation_m()
-            plant.step(u)
+            step(u)
             done = k + 1
             if progress is not None and (done % 500 == 0 or done == n):
                 progress(done, n)
