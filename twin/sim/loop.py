@@ -65,49 +65,46 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
     interrupted = False
     stop = None
     t0 = time.perf_counter()
-    # an overflow in a model running away shows up as a non-finite voltage, which the
-    # safety monitor stops on; numpy's warnings would only repeat it on stderr
-    errstate = np.errstate(over="ignore", invalid="ignore")
-    errstate.__enter__()
     # the bound methods once: the loop body runs 500 times a simulated second
     true_position, encoder_position, poll = plant.true_position_m, plant.encoder_position_m, sensor.poll
     update, check, step = controller.update, monitor.check, plant.step
     carriage_position = plant.carriage_position_m if has_carriage else None
     try:
-        for k in range(n):
-            r = ref[k]
-            true[k] = true_position()
-            e = encoder_position()
-            enc[k] = e
-            released = poll(k, plant, r)
-            u, y_hat = update(k, released, e)
-            # the more specific diagnosis first: vision against encoder, then the loop
-            reason = monitor.check_measurements(released, enc) if vision and released else None
-            if reason is None:
-                reason = check(r, y_hat, e, u)
-            if reason is not None:
-                stop = k
-                break
-            fb[k] = y_hat
-            u_log[k] = u
-            limited[k] = controller.limited
-            if carriage_position is not None:
-                carriage[k] = carriage_position()
-            if has_violation and k % VIOLATION_STRIDE == 0:
-                viol[k // VIOLATION_STRIDE] = plant.coupling_violation_m()
-            step(u)
-            done = k + 1
-            if progress is not None and (done % 500 == 0 or done == n):
-                progress(done, n)
-        if stop is not None:
-            done = _safe_stop(stop, n, dt, plant, true, enc, fb, u_log, carriage if has_carriage else None,
-                              viol if has_violation else None)
-            if progress is not None:
-                progress(done, done)        # the bar closes where the run stopped
+        # an overflow in a model running away shows up as a non-finite voltage, which the
+        # safety monitor stops on; numpy's warnings would only repeat it on stderr
+        with np.errstate(over="ignore", invalid="ignore"):
+            for k in range(n):
+                r = ref[k]
+                true[k] = true_position()
+                e = encoder_position()
+                enc[k] = e
+                released = poll(k, plant, r)
+                u, y_hat = update(k, released, e)
+                # the more specific diagnosis first: vision against encoder, then the loop
+                reason = monitor.check_measurements(released, enc) if vision and released else None
+                if reason is None:
+                    reason = check(r, y_hat, e, u)
+                if reason is not None:
+                    stop = k
+                    break
+                fb[k] = y_hat
+                u_log[k] = u
+                limited[k] = controller.limited
+                if carriage_position is not None:
+                    carriage[k] = carriage_position()
+                if has_violation and k % VIOLATION_STRIDE == 0:
+                    viol[k // VIOLATION_STRIDE] = plant.coupling_violation_m()
+                step(u)
+                done = k + 1
+                if progress is not None and (done % 500 == 0 or done == n):
+                    progress(done, n)
+            if stop is not None:
+                done = _safe_stop(stop, n, dt, plant, true, enc, fb, u_log, carriage if has_carriage else None,
+                                  viol if has_violation else None)
+                if progress is not None:
+                    progress(done, done)        # the bar closes where the run stopped
     except KeyboardInterrupt:
         interrupted = True
-    finally:
-        errstate.__exit__(None, None, None)
     wall = time.perf_counter() - t0
     m = done
     status = "interrupted" if interrupted else ("safe-stop" if stop is not None else "ok")
