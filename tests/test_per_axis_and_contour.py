@@ -77,9 +77,9 @@ def test_backlash_per_axis_plays_on_its_axis_only():
 
 def test_pi_gain_per_axis():
     pi = PILaw([10e3, 12e3], 0.05, 0.002)
-    assert pi.update(np.array([1e-4, 1e-4])).tolist() == pytest.approx([1.04, 1.248])
+    assert pi.update(np.array([1e-4, 1e-4])) == pytest.approx([1.04, 1.248])
     # one number is both, as before
-    assert PILaw(10e3, 0.05, 0.002).update(np.array([1e-4, 0.0])).tolist() == pytest.approx([1.04, 0.0])
+    assert PILaw(10e3, 0.05, 0.002).update(np.array([1e-4, 0.0])) == pytest.approx([1.04, 0.0])
 
 
 def test_circle_direction_and_lead_in():

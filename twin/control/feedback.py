@@ -139,15 +139,18 @@ class FeedbackController:
         self.pi.reset()
         self.estimator.reset(np.asarray(position_m, dtype=float))
 
-    def update(self, k: int, released: list, encoder_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(voltage, feedback estimate) for cycle k from the released measurements and the
-        encoder reading of cycle k."""
+    def update(self, k: int, released: list, encoder_m=None) -> tuple[list[float], list[float]]:
+        """(voltage, feedback estimate) for cycle k, per axis (V, m), from the released
+        measurements and the encoder reading of cycle k."""
         y_hat = self.estimator.estimate(k, released, encoder_m)
         ff = self._feedforward_rows[k] if self._has_feedforward else 0.0
-        y = y_hat.tolist() if type(y_hat) is np.ndarray else [float(v) for v in y_hat]
+        # floats both ways: the loop keeps them as its rows (a list an estimator hands is
+        # its own fresh one, as the encoder reading is)
+        y = y_hat if type(y_hat) is list else (y_hat.tolist() if type(y_hat) is np.ndarray
+                                               else [float(v) for v in y_hat])
         u = self.pi.update([r - v for r, v in zip(self._reference_rows[k], y)], ff)
         self.estimator.after_control(k, u)
-        return u, y_hat
+        return u, y
 
     @property
     def limited(self) -> bool:

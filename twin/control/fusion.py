@@ -218,11 +218,11 @@ class FusionController:
         self._tables_from_state()
         self.reversal.reset()
 
-    def update(self, k: int, released: list, encoder_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(voltage, feedback estimate) for cycle k."""
+    def update(self, k: int, released: list, encoder_m=None) -> tuple[list[float], list[float]]:
+        """(voltage, feedback estimate) for cycle k, per axis (V, m), as new lists of floats."""
         if encoder_m is None:
             raise ValueError("the fusion controller needs the encoder reading of every cycle")
-        q = encoder_m.tolist() if type(encoder_m) is np.ndarray else [float(v) for v in encoder_m]
+        q = encoder_m if type(encoder_m) is list else np.asarray(encoder_m, dtype=float).tolist()
         if not self._play_started:
             self.play.reset(q)
             self.engaged.reset(q)
@@ -254,7 +254,7 @@ class FusionController:
             b = self._backlash
             reversal.record(k, [r[0] - mapped[0] + 0.5 * b[0] * d[0], r[1] - mapped[1] + 0.5 * b[1] * d[1]],
                             trusted)
-        return u, np.array(y_hat)
+        return u, y_hat
 
     # -- learning ------------------------------------------------------------------------
 

@@ -8,7 +8,7 @@ Examples
 --------
 >>> import numpy as np
 >>> pi = PILaw(kc_v_per_m=10_000.0, ti_s=0.05, dt=0.002, limit_v=10.0)
->>> pi.update(np.array([1e-4, 0.0])).round(3).tolist()   # 0.1 mm error
+>>> [round(u, 3) for u in pi.update(np.array([1e-4, 0.0]))]   # 0.1 mm error
 [1.04, 0.0]
 """
 
@@ -56,12 +56,14 @@ class PILaw:
     def integral(self, value) -> None:
         self._integral = np.asarray(value, dtype=float).reshape(self.n_axes).tolist()
 
-    def update(self, error_m: np.ndarray, feedforward_v: np.ndarray | float = 0.0) -> np.ndarray:
-        """Voltage for this cycle from the error (m) plus any feedforward (V)."""
+    def update(self, error_m, feedforward_v=0.0) -> list[float]:
+        """Voltage per axis for this cycle from the error (m) plus any feedforward (V).
+
+        Floats in a new list: the loop keeps it as its row of the voltage log."""
         # plain Python floats per axis: on two-element arrays numpy's per-call overhead is
         # most of the cost of the whole control law (the loop hands a float64 array and 0.0:
         # tolist of it is the asarray(float) copy's numbers, without the copy)
-        if type(error_m) is list:                      # the fusion's floats, as they are
+        if type(error_m) is list:                      # the controllers' floats, as they are
             errors = error_m
         else:
             errors = (error_m.tolist() if type(error_m) is np.ndarray and error_m.dtype == np.float64
@@ -76,18 +78,21 @@ class PILaw:
         kc, ki_dt, limit, integral = self.kc, self.ki_dt, self.limit, self._integral
         out = []
         limited = False
-        for i, (e, ff) in enumerate(zip(errors, ffs)):
-            trial = integral[i] + ki_dt[i] * e
-            u = kc[i] * e + trial + ff
+        for i in range(self.n_axes):           # by index: zip/enumerate cost more than the law
+            e = errors[i]
+            held = integral[i]
+            trial = held + ki_dt[i] * e
+            u = kc[i] * e + trial + ffs[i]
             # integrate only inside the limit, or where the error pulls the output back
-            if abs(u) > limit and u * e > 0.0:
-                u -= trial - integral[i]
+            if (u > limit or u < -limit) and u * e > 0.0:
+                u -= trial - held
                 limited = True                  # anti-windup holds the integrator
             else:
                 integral[i] = trial
-            if u > limit or u < -limit:
-                limited = True
-                u = limit if u > limit else -limit
+            if u > limit:
+                u, limited = limit, True
+            elif u < -limit:
+                u, limited = -limit, True
             out.append(u)
         self.limited = limited
-        return np.array(out)
+        return out

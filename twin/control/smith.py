@@ -233,7 +233,7 @@ class SmithPredictor(FeedbackEstimator):
     def after_control(self, k: int, voltage_v) -> None:
         # per axis on Python floats: u + Kp2 em^, the same two roundings as the array form
         kp2 = self.kp2
-        volts = voltage_v.tolist() if isinstance(voltage_v, np.ndarray) else [float(v) for v in voltage_v]
+        volts = voltage_v if type(voltage_v) is list else np.asarray(voltage_v, dtype=float).tolist()
         for m, u, e in zip(self.models, volts, self._residual):
             m.step(u + kp2 * e)
 

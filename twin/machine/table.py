@@ -256,9 +256,10 @@ class XYTable:
         # positions and velocities); the voltages go in before it is finished (mj_step2),
         # as MuJoCo splits mj_step for a controller: the same numbers as a whole mj_step
         if self._delay is None:
-            self._ctrl[:] = voltage_v
+            ctrl = self._ctrl
+            ctrl[0], ctrl[1] = voltage_v        # two element writes: a third of a slice assignment's cost
             if self.machine.drive_offset_v:
-                self._ctrl += self.machine.drive_offset_v
+                ctrl += self.machine.drive_offset_v
             mujoco.mj_step2(m, d)
             if self.n_substeps > 1:
                 mujoco.mj_step(m, d, nstep=self.n_substeps - 1)
@@ -304,19 +305,26 @@ class XYTable:
     def encoder_position_m(self) -> np.ndarray:
         """What the encoders + nominal kinematics believe the tool position is."""
         if self._encoder is None:  # read once per control period (loop and sensor both ask)
-            # Python's round() is half-to-even like np.rint, and on two floats much cheaper
-            (qx, qy), c, q = self._rotor_q.tolist(), self._counts_per_m, self.encoder_count_m
-            self._encoder = np.array((round(qx * c) * q, round(qy * c) * q))
+            self._encoder = np.array(self._encoder_reading())
         return self._encoder
 
-    def record_state(self, k: int, true_log: np.ndarray, carriage_log: np.ndarray,
-                     encoder_log: np.ndarray) -> np.ndarray:
-        """Row k of a run's logs: the tool point (:meth:`true_position_m`) and the carriages
-        (:meth:`carriage_position_m`), copied straight from MjData (no copies between), and
-        the encoder reading, which it returns (:meth:`encoder_position_m`)."""
-        true_log[k] = self._tool_xy
-        carriage_log[k] = self._carriage_q
-        encoder_log[k] = e = self.encoder_position_m()
+    def _encoder_reading(self) -> list[float]:
+        """The encoder counts times the nominal count length, per axis, as floats."""
+        # Python's round() is half-to-even like np.rint, and on two floats much cheaper
+        (qx, qy), c, q = self._rotor_q.tolist(), self._counts_per_m, self.encoder_count_m
+        return [round(qx * c) * q, round(qy * c) * q]
+
+    def record_state(self, true_log, carriage_log, encoder_log) -> list[float]:
+        """Append this cycle's rows to a run's logs (flat ``array("d")``: x, y per cycle):
+        the tool point (:meth:`true_position_m`), the carriages (:meth:`carriage_position_m`)
+        and the encoder reading (:meth:`encoder_position_m`), which it returns as floats.
+
+        Straight from MjData's memory into the logs: a sixth of writing an array's row, and
+        no row objects for the garbage collector to walk.
+        """
+        true_log.frombytes(self._tool_xy.tobytes())
+        carriage_log.frombytes(self._carriage_q.tobytes())
+        encoder_log.fromlist(e := self._encoder_reading())
         return e
 
     def carriage_position_m(self) -> np.ndarray:
@@ -329,18 +337,34 @@ class XYTable:
         Nut link: with backlash, how far the carriage sits outside the play; without it,
         carriage - nut.
         """
-        # the fixed views onto qpos and eq_data, read as the index arrays would (same numbers)
-        rotor, nut, carriage, bow = self._rotor_q, self._nut_q, self._carriage_q, self._bow_q
+        return self.coupling_violations_m([self.coupling_state()])[0]
+
+    def coupling_state(self) -> list[float]:
+        """What :meth:`coupling_violation_m` reads, as floats (rotors, nuts, carriages, bows,
+        and the lead in force when it moves): a run keeps one every few cycles and turns them
+        into violations at its end (:meth:`coupling_violations_m`), all in one array."""
+        s = self._rotor_q.tolist() + self._nut_q.tolist() + self._carriage_q.tolist() + self._bow_q.tolist()
+        if self._lead_moves:
+            # the coupling the state was just integrated under (_begin_period keeps it)
+            s += self._lead_in_force.ravel().tolist()
+        return s
+
+    def coupling_violations_m(self, states: list) -> np.ndarray:
+        """:meth:`coupling_violation_m` of each of ``states`` (:meth:`coupling_state`), shape (m, 6)."""
+        width = 18 if self._lead_moves else 8
+        a = np.array(states, dtype=float).reshape(-1, width)      # rows, or one flat log of them
+        rotor, nut, carriage, bow = a[:, 0:2], a[:, 2:4], a[:, 4:6], a[:, 6:8]
         eq = self._eq_data
         # nut = sum_i c_i rotor^i (MuJoCo's joint coupling), as it was over the last period
-        lead = self._lead_in_force if self._lead_moves else eq[self._eq_lead, :5]
-        out = np.empty(6)
-        out[0:2] = nut - np.einsum("ai,ai->a", lead, rotor[:, None] ** self._powers)
+        lead = (a[:, 8:18].reshape(-1, 2, 5) if self._lead_moves
+                else np.broadcast_to(eq[self._eq_lead, :5], (len(a), 2, 5)))
+        out = np.empty((len(a), 6))
+        out[:, 0:2] = nut - np.einsum("kai,kai->ka", lead, rotor[:, :, None] ** self._powers)
         gap = carriage - nut
         hp = self._half_play
         if self._no_play:                  # what np.where picks on both axes, without the other side
-            out[2:4] = gap
+            out[:, 2:4] = gap
         else:
-            out[2:4] = np.where(hp <= 0, gap, np.sign(gap) * np.maximum(0.0, np.abs(gap) - hp))
-        out[4:6] = bow - eq[self._eq_bow, 2] * carriage ** 2
+            out[:, 2:4] = np.where(hp <= 0, gap, np.sign(gap) * np.maximum(0.0, np.abs(gap) - hp))
+        out[:, 4:6] = bow - eq[self._eq_bow, 2] * carriage ** 2
         return out

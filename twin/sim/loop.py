@@ -20,6 +20,7 @@ zero and the table held, and the run ends shortly after, with ``stop_reason`` an
 from __future__ import annotations
 
 import time
+from array import array
 
 import numpy as np
 
@@ -50,15 +51,14 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
     plant.reset(ref[0])
     sensor.reset()
     controller.reset(plant.encoder_position_m() if sensor.kind == "encoder" else ref[0])
-    has_violation = hasattr(plant, "coupling_violation_m")
-    true = np.empty((n, 2))
-    enc = np.empty((n, 2))
-    fb = np.empty((n, 2))
-    u_log = np.empty((n, 2))
-    carriage = np.empty((n, 2))
-    viol = np.empty(((n + VIOLATION_STRIDE - 1) // VIOLATION_STRIDE, 6)) if has_violation else None
+    has_violation = hasattr(plant, "coupling_state")
     has_carriage = hasattr(plant, "carriage_position_m")
-    limited = np.zeros(n, dtype=bool)
+    # the logs: flat arrays of floats, x and y per cycle, grown as the run goes and viewed
+    # as (n, 2) arrays at its end (writing a numpy row costs six appends; lists of rows
+    # would give the garbage collector thousands of objects to walk)
+    true, enc, fb, u_log, carriage = (array("d") for _ in range(5))
+    limited = array("b")
+    states = array("d")                      # the couplings' state every VIOLATION_STRIDE-th cycle
     monitor = SafetyMonitor(s)
     vision = sensor.kind != "encoder"
     done = 0
@@ -69,22 +69,23 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
     poll, update, check, step = sensor.poll, controller.update, monitor.check, plant.step
     ref_rows = ref.tolist()                  # the reference as floats, for the safety check
     record_state = getattr(plant, "record_state", None)
-    if record_state is None:                 # a plant without the shortcut: its readings, copied
-        def record_state(k, true_log, carriage_log, encoder_log):
-            true_log[k] = plant.true_position_m()
+    if record_state is None:                 # a plant without the shortcut: its readings as rows
+        def record_state(true_log, carriage_log, encoder_log):
+            true_log.fromlist(plant.true_position_m().tolist())
             if has_carriage:
-                carriage_log[k] = plant.carriage_position_m()
-            encoder_log[k] = e = plant.encoder_position_m()
+                carriage_log.fromlist(plant.carriage_position_m().tolist())
+            encoder_log.fromlist(e := plant.encoder_position_m().tolist())
             return e
     try:
         # an overflow in a model running away shows up as a non-finite voltage, which the
         # safety monitor stops on; numpy's warnings would only repeat it on stderr
         with np.errstate(over="ignore", invalid="ignore"):
             for k in range(n):
-                r = ref[k]
-                e = record_state(k, true, carriage, enc)   # truth, carriages, encoders before the step
-                released = poll(k, plant, r)
+                e = record_state(true, carriage, enc)   # truth, carriages, encoders before the step
+                released = poll(k, plant, ref[k])
                 u, y_hat = update(k, released, e)
+                if type(u) is not list or type(y_hat) is not list:   # arrays (a wrapper's): their floats
+                    u, y_hat = np.asarray(u, dtype=float).tolist(), np.asarray(y_hat, dtype=float).tolist()
                 # the more specific diagnosis first: vision against encoder, then the loop
                 reason = monitor.check_measurements(released, enc) if vision and released else None
                 if reason is None:
@@ -92,18 +93,18 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
                 if reason is not None:
                     stop = k
                     break
-                fb[k] = y_hat
-                u_log[k] = u
-                limited[k] = controller.limited
+                fb.fromlist(y_hat)
+                u_log.fromlist(u)
+                limited.append(controller.limited)
                 if has_violation and k % VIOLATION_STRIDE == 0:
-                    viol[k // VIOLATION_STRIDE] = plant.coupling_violation_m()
+                    states.fromlist(plant.coupling_state())
                 step(u)
                 done = k + 1
                 if progress is not None and (done % 500 == 0 or done == n):
                     progress(done, n)
             if stop is not None:
-                done = _safe_stop(stop, n, dt, plant, true, enc, fb, u_log, carriage if has_carriage else None,
-                                  viol if has_violation else None)
+                done = _safe_stop(stop, n, dt, plant, record_state, true, enc, fb, u_log, carriage,
+                                  states if has_violation else None)
                 if progress is not None:
                     progress(done, done)        # the bar closes where the run stopped
     except KeyboardInterrupt:
@@ -111,20 +112,30 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
     wall = time.perf_counter() - t0
     m = done
     status = "interrupted" if interrupted else ("safe-stop" if stop is not None else "ok")
+    true, enc, fb, u_log = (_rows(log, m) for log in (true, enc, fb, u_log))
+    n_violations = (m + VIOLATION_STRIDE - 1) // VIOLATION_STRIDE
+    viol = plant.coupling_violations_m(states)[:n_violations] if has_violation else None
+    voltage_limited = np.zeros(m, dtype=bool)        # a safe stop's cycles are not the law's
+    voltage_limited[:min(m, len(limited))] = np.frombuffer(limited, dtype=np.int8)[:m] != 0
     return RunResult(
-        scenario=s, t_s=np.arange(m) * dt, reference_m=ref[:m].copy(), true_m=true[:m], encoder_m=enc[:m],
-        feedback_m=fb[:m], voltage_v=u_log[:m], carriage_m=carriage[:m] if has_carriage else true[:m],
-        coupling_violation_m=viol[:(m + VIOLATION_STRIDE - 1) // VIOLATION_STRIDE] if has_violation else None,
+        scenario=s, t_s=np.arange(m) * dt, reference_m=ref[:m].copy(), true_m=true, encoder_m=enc,
+        feedback_m=fb, voltage_v=u_log, carriage_m=_rows(carriage, m) if has_carriage else true,
+        coupling_violation_m=viol,
         measurements=sensor.log_array(), wall_time_s=wall, interrupted=interrupted,
         sensor_stats=sensor.stats(), model=p.model, status=status,
         stop_reason=monitor.reason if stop is not None else None,
-        stop_time_s=stop * dt if stop is not None else None, voltage_limited=limited[:m],
+        stop_time_s=stop * dt if stop is not None else None, voltage_limited=voltage_limited,
         estimator_stats=controller.stats(), safety=monitor.summary(),
         camera_frames=list(getattr(sensor, "frames_for_recording", ())),
     )
 
 
-def _safe_stop(k_stop, n, dt, plant, true, enc, fb, u_log, carriage, viol) -> int:
+def _rows(log: array, m: int) -> np.ndarray:
+    """The first ``m`` rows of a flat log as an (m, 2) array (a view of the log's memory)."""
+    return np.frombuffer(log, dtype=float)[:2 * m].reshape(-1, 2)
+
+
+def _safe_stop(k_stop, n, dt, plant, record_state, true, enc, fb, u_log, carriage, states) -> int:
     """Brake to a standstill, ramp the drives to zero, hold; returns the cycles done.
 
     The controller and the sensor are out of the loop from ``k_stop`` on (the feedback
@@ -132,25 +143,25 @@ def _safe_stop(k_stop, n, dt, plant, true, enc, fb, u_log, carriage, viol) -> in
     (:data:`~twin.sim.safety.BRAKE_GAIN_V_PER_M_S`), its voltage bound ramped from the
     drive's limit to zero over :data:`~twin.sim.safety.STOP_RAMP_S`; then zero volts, and
     the unloaded leadscrew's friction holds the table.  Ramping the last command instead
-    would keep pushing a runaway on for the ramp's length.
+    would keep pushing a runaway on for the ramp's length.  The logs are the loop's flat
+    ones, their rows of ``k_stop`` already read.
     """
-    held = fb[k_stop - 1].copy() if k_stop > 0 else np.full(2, np.nan)
+    held = fb[2 * k_stop - 2: 2 * k_stop].tolist() if k_stop > 0 else [np.nan, np.nan]
     ramp = max(1, int(round(STOP_RAMP_S / dt)))
     end = min(n, k_stop + ramp + int(round(HOLD_S / dt)))
-    previous = enc[k_stop - 1].copy() if k_stop > 0 else enc[k_stop].copy()
+    first = k_stop - 1 if k_stop > 0 else k_stop
+    previous = np.array(enc[2 * first: 2 * first + 2])
     for j, k in enumerate(range(k_stop, end)):
         if j:
-            true[k] = plant.true_position_m()
-            enc[k] = plant.encoder_position_m()
-        velocity = (enc[k] - previous) / dt
-        previous = enc[k].copy()
+            record_state(true, carriage, enc)
+        now = np.array(enc[2 * k: 2 * k + 2])
+        velocity = (now - previous) / dt
+        previous = now
         bound = STOP_LIMIT_V * max(0.0, 1.0 - (j + 1) / ramp)
         u = np.clip(-BRAKE_GAIN_V_PER_M_S * velocity, -bound, bound)
-        fb[k] = held
-        u_log[k] = u
-        if carriage is not None:
-            carriage[k] = plant.carriage_position_m()
-        if viol is not None and k % VIOLATION_STRIDE == 0:
-            viol[k // VIOLATION_STRIDE] = plant.coupling_violation_m()
+        fb.fromlist(held)
+        u_log.fromlist(u.tolist())
+        if states is not None and k % VIOLATION_STRIDE == 0:
+            states.fromlist(plant.coupling_state())
         plant.step(u)
     return end

@@ -179,7 +179,7 @@ class SafetyMonitor:
         self.reset()
 
     def reset(self) -> None:
-        self.max_following_error_m = 0.0
+        self._max_e2 = 0.0                        # the largest squared error so far
         self.max_disagreement_m = 0.0
         self._disagreeing = 0
         self._offsets: deque = deque(maxlen=3)     # vision - encoder at the latest captures
@@ -187,10 +187,16 @@ class SafetyMonitor:
         self.reason: str | None = None
         self.detail = ""
 
+    @property
+    def max_following_error_m(self) -> float:
+        """The largest following error seen so far (the larger of the two paths' per cycle)."""
+        return math.sqrt(self._max_e2)
+
     def check(self, reference, feedback, encoder, voltage) -> str | None:
         """The stop reason for this cycle, or None.  Arguments are per-axis (m, V)."""
-        rx, ry = reference if type(reference) is list else reference.tolist()   # the loop's rows as floats
-        (fx, fy), (ex, ey), (ux, uy) = feedback.tolist(), encoder.tolist(), voltage.tolist()
+        if type(feedback) is not list or type(encoder) is not list or type(voltage) is not list:
+            feedback, encoder, voltage = (np.asarray(v, dtype=float).tolist() for v in (feedback, encoder, voltage))
+        (rx, ry), (fx, fy), (ex, ey), (ux, uy) = reference, feedback, encoder, voltage   # the loop's float rows
         # x - x is 0.0 for every finite x and NaN for an infinity or a NaN: four isfinite calls in one
         if (ux - ux) + (uy - uy) + (fx - fx) + (fy - fy) != 0.0:
             return self._stop("non-finite", f"voltage ({ux:g}, {uy:g}) V, feedback ({fx:g}, {fy:g}) m")
@@ -198,9 +204,11 @@ class SafetyMonitor:
         e2 = dx * dx + dy * dy
         ox, oy = self._offset
         px, py = rx - ex - ox, ry - ey - oy
-        e2 = max(e2, px * px + py * py)
-        if e2 > self.max_following_error_m ** 2:
-            self.max_following_error_m = math.sqrt(e2)
+        p2 = px * px + py * py
+        if p2 > e2:
+            e2 = p2
+        if e2 > self._max_e2:
+            self._max_e2 = e2
         if self._fe2 and e2 > self._fe2:
             return self._stop("following-error", f"{math.sqrt(e2) * 1e6:.1f} um > "
                                                  f"{self.following_limit_m * 1e6:g} um")
@@ -209,15 +217,18 @@ class SafetyMonitor:
                                               f"+-{self.travel_m * 1e3:g} mm")
         return None
 
-    def check_measurements(self, released, encoder_log: np.ndarray) -> str | None:
-        """Vision against the encoder path at each released measurement's capture."""
+    def check_measurements(self, released, encoder_log) -> str | None:
+        """Vision against the encoder path at each released measurement's capture.
+
+        ``encoder_log``: the encoder readings so far as the loop keeps them, flat (x, y per
+        cycle)."""
         for m in released:
             if not m.valid:
                 continue
             c = int(m.capture_cycle)
-            if not 0 <= c < len(encoder_log):
+            if not 0 <= c < len(encoder_log) // 2:
                 continue
-            d = np.asarray(m.position_m, dtype=float) - encoder_log[c]
+            d = np.asarray(m.position_m, dtype=float) - encoder_log[2 * c: 2 * c + 2]
             d2 = float(d @ d)
             if not math.isfinite(d2):
                 continue
