@@ -48,9 +48,11 @@ def _camera_parts(width=640, height=480, roi_px=0):
 def measure_frame(width: int = 640, height: int = 480, n: int = 40, roi_px: int = 0) -> dict:
     """Median per-measurement cost (ms) of each stage, and of a bare full-frame render.
 
-    ``total`` is the measurement as the sensor makes it (draw, upload, capture with the
-    noise drawn beside the render, detect); ``render`` and ``image`` are the capture's two
-    parts timed one after the other, for the breakdown.
+    ``total`` is the measurement as the sensor makes it (draw, upload, capture, detect, and
+    the wait for the next frame's noise, which the camera draws on its helper thread once a
+    frame is exposed: a measurement is charged all of its work); ``render`` and ``image``
+    are the capture's two parts timed one after the other, in a second pass, for the
+    breakdown (the noise drawn inline there).
     """
     _, parts = _camera_parts(width, height, roi_px)
     sensor, plant = parts.sensor, parts.plant
@@ -58,12 +60,16 @@ def measure_frame(width: int = 640, height: int = 480, n: int = 40, roi_px: int 
     data = plant.data
     cam, lcd, det = sensor.camera, sensor.display, sensor.detector
     stages = {k: [] for k in ("draw", "upload", "capture", "detect", "total", "render", "image", "bare_render")}
-    for i in range(n):
+
+    def show(i):
         target = np.array([1e-3 * np.sin(0.1 * i), 0.5e-3 * np.cos(0.1 * i)])
+        lcd.show(target)
+        return cam.window_at(cam.principal_px + sensor._px_per_m @ target)
+
+    for i in range(n):
         # the stages of CameraSensor.measure_shown, one by one (the tool at the origin)
         t0 = time.perf_counter()
-        lcd.show(target)
-        window = cam.window_at(cam.principal_px + sensor._px_per_m @ target)
+        window = show(i)
         t1 = time.perf_counter()
         lcd.sync(cam.context_for(window))
         t2 = time.perf_counter()
@@ -71,21 +77,28 @@ def measure_frame(width: int = 640, height: int = 480, n: int = 40, roi_px: int 
         frame = cam.capture(data, None, window)
         t3 = time.perf_counter()
         d = det.detect(frame)
+        cam.wait_ahead()
         t4 = time.perf_counter()
         assert d.valid, d.reason
-        # the capture's parts, one after the other
-        r0 = time.perf_counter()
-        raw = cam._raw(data, None, window)
-        r1 = time.perf_counter()
-        cam._expose(raw, cam._draw_noise(cam._next_seed(), raw.shape))
-        r2 = time.perf_counter()
         # the baseline, interleaved so both see the same machine load
         b0 = time.perf_counter()
         cam.renderer.update_scene(data, camera=cam.cam_id)
         cam.renderer.render()
         b1 = time.perf_counter()
-        for k, v in zip(stages, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t4 - t0, r1 - r0, r2 - r1, b1 - b0)):
+        for k, v in zip(("draw", "upload", "capture", "detect", "total", "bare_render"),
+                        (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t4 - t0, b1 - b0)):
             stages[k].append(v * 1e3)
+    for i in range(n):
+        # the capture's parts, one after the other
+        window = show(i)
+        lcd.sync(cam.context_for(window))
+        r0 = time.perf_counter()
+        raw = cam._raw(data, None, window)
+        r1 = time.perf_counter()
+        cam._expose(raw, cam._draw_noise(cam._next_seed(), raw.shape))
+        r2 = time.perf_counter()
+        stages["render"].append((r1 - r0) * 1e3)
+        stages["image"].append((r2 - r1) * 1e3)
     uploads = lcd.uploads
     sensor.close()
     out = {k: float(np.median(v)) for k, v in stages.items()}

@@ -241,7 +241,9 @@ class TableCamera:
             w, h = self.roi_size
             self._roi = _Readout(model, min(w + 2 * self._pad, self.width), min(h + 2 * self._pad, self.height),
                                  (self.width, self.height))
-        self._noise = {}           # unit-noise buffers by frame shape, reused frame to frame
+        self._noise = {}           # unit-noise buffers by (frame shape, slot), reused frame to frame
+        self._ahead = None         # (stream, seed, shape, slot, future): the next frame's noise, being drawn
+        self._slot = 0
         self._shot_lut = None
         self.renders = 0
 
@@ -356,23 +358,58 @@ class TableCamera:
         return self._expose(img, self._draw_noise(self._next_seed(), img.shape))
 
     def _next_seed(self) -> int | None:
-        """This frame's noise seed from the camera's stream (None: a noiseless sensor)."""
+        """This frame's noise seed from the camera's stream (None: a noiseless sensor).
+
+        The seed of noise drawn ahead (:meth:`_draw_ahead`) comes first: whoever takes the
+        next seed takes the seeds in the stream's order."""
+        if self._has_ahead():
+            _, seed, _, _, future = self._ahead
+            self._ahead = None
+            future.result()                  # its buffer is not written behind anyone's back
+            return seed
         if self.read_noise_dn > 0 or self.shot_noise:
             return int(self.rng.integers(2**31 - 1))
         return None
 
-    def _draw_noise(self, seed: int | None, shape) -> np.ndarray | None:
-        """Unit Gaussian noise for a frame of ``shape``, from ``seed``."""
+    def _draw_noise(self, seed: int | None, shape, slot: int = 0) -> np.ndarray | None:
+        """Unit Gaussian noise for a frame of ``shape``, from ``seed`` (into buffer ``slot``)."""
         if seed is None:
             return None
         # OpenCV's generator is ~5x faster than numpy's for a full frame; it is re-seeded
         # from our stream every frame, so runs stay reproducible (the seed is per thread)
-        buf = self._noise.get(shape)
+        buf = self._noise.get((shape, slot))
         if buf is None:
-            buf = self._noise[shape] = np.empty(shape, np.float32)
+            buf = self._noise[(shape, slot)] = np.empty(shape, np.float32)
         cv2.setRNGSeed(seed)
         cv2.randn(buf, 0.0, 1.0)
         return buf
+
+    def _draw_ahead(self, shape) -> None:
+        """Start drawing the next frame's noise on the helper thread, for a frame of ``shape``
+        (a frame of another shape draws its own from the same seed: the same numbers as
+        drawn then).  Nothing while another stream's noise waits."""
+        if self._ahead is not None:
+            return
+        seed = self._next_seed()
+        if seed is None:
+            return
+        self._slot ^= 1                      # the other buffer: the last one may still be in use
+        future = _noise_thread().submit(self._draw_noise, seed, shape, self._slot)
+        self._ahead = (self.rng, seed, shape, self._slot, future)
+
+    def _has_ahead(self) -> bool:
+        """Whether noise drawn ahead from the current stream waits (a calibration lends the
+        camera another stream for a while: what was drawn from this one waits for it)."""
+        return self._ahead is not None and self._ahead[0] is self.rng
+
+    def _take_ahead(self, shape) -> np.ndarray | None:
+        """The noise drawn ahead (:meth:`_draw_ahead`), for a frame of ``shape``."""
+        if not self._has_ahead():
+            return self._draw_noise(self._next_seed(), shape)
+        _, seed, ahead_shape, slot, future = self._ahead
+        self._ahead = None
+        unit = future.result()
+        return unit if ahead_shape == shape else self._draw_noise(seed, shape, slot)
 
     def _expose(self, img: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
         """:meth:`expose` of a float32 image (overwritten) or of the uint8 render itself, with
@@ -404,19 +441,26 @@ class TableCamera:
         """One camera frame: uint8, height x width (or the window's h x w).
 
         The frame's noise does not depend on the picture, so it is drawn on a helper thread
-        while the frame renders (OpenCV lets go of the GIL; the seed is taken from the
-        stream first, as before, so the numbers are the same).
+        ahead of the frame: the next frame's starts once this one is rendered, and is drawn
+        while this one is exposed and measured and the physics runs, not while the software
+        rasteriser wants both cores (the first frame's is drawn beside its render).  Seeds come from
+        the stream in the same order as drawn one by one, so the numbers are the same.
         """
-        seed = self._next_seed()
-        if seed is None:
+        if not (self.read_noise_dn > 0 or self.shot_noise):
             return self._expose(self._raw(data, velocity_m_s, window), None)
         x0, y0, w, h = window or self.full_window
-        noise = _noise_thread().submit(self._draw_noise, seed, (h, w))
-        try:
-            raw = self._raw(data, velocity_m_s, window)
-        finally:
-            unit = noise.result()
+        if not self._has_ahead():
+            self._draw_ahead((h, w))
+        raw = self._raw(data, velocity_m_s, window)
+        unit = self._take_ahead((h, w))
+        if not self._has_ahead():
+            self._draw_ahead((h, w))         # beside this frame's exposure and measurement
         return self._expose(raw, unit)
+
+    def wait_ahead(self) -> None:
+        """Until the noise drawn ahead is in (a benchmark charges it to the frame)."""
+        if self._ahead is not None:
+            self._ahead[4].result()
 
     def field_of_view_m(self, distance_m: float) -> np.ndarray:
         """Width and height of the field seen at a distance (ideal pinhole)."""
