@@ -19,6 +19,8 @@ Data flows one way: measurements -> estimator -> PI -> voltage -> (estimator's m
 
 from __future__ import annotations
 
+from operator import sub
+
 import numpy as np
 
 from .gate import InnovationGate, gated_quantity
@@ -135,6 +137,19 @@ class FeedbackController:
         self._reference_rows = np.asarray(reference, dtype=float).tolist()
         self._feedforward_rows = self._feedforward.tolist()
 
+    @property
+    def estimator(self) -> FeedbackEstimator:
+        """The feedback estimator (assign to swap it: a calibration pass, a log around it)."""
+        return self._estimator
+
+    @estimator.setter
+    def estimator(self, estimator) -> None:
+        self._estimator = estimator
+        # the bound methods once, and no call at all where the estimator runs no model
+        self._estimate = estimator.estimate
+        after = getattr(type(estimator), "after_control", None)
+        self._after_control = None if after is FeedbackEstimator.after_control else estimator.after_control
+
     def reset(self, position_m) -> None:
         self.pi.reset()
         self.estimator.reset(np.asarray(position_m, dtype=float))
@@ -142,14 +157,15 @@ class FeedbackController:
     def update(self, k: int, released: list, encoder_m=None) -> tuple[list[float], list[float]]:
         """(voltage, feedback estimate) for cycle k, per axis (V, m), from the released
         measurements and the encoder reading of cycle k."""
-        y_hat = self.estimator.estimate(k, released, encoder_m)
-        ff = self._feedforward_rows[k] if self._has_feedforward else 0.0
+        y_hat = self._estimate(k, released, encoder_m)
         # floats both ways: the loop keeps them as its rows (a list an estimator hands is
         # its own fresh one, as the encoder reading is)
         y = y_hat if type(y_hat) is list else (y_hat.tolist() if type(y_hat) is np.ndarray
                                                else [float(v) for v in y_hat])
-        u = self.pi.update([r - v for r, v in zip(self._reference_rows[k], y)], ff)
-        self.estimator.after_control(k, u)
+        u = self.pi.update(list(map(sub, self._reference_rows[k], y)),      # r - y per axis
+                           self._feedforward_rows[k] if self._has_feedforward else 0.0)
+        if self._after_control is not None:
+            self._after_control(k, u)
         return u, y
 
     @property
