@@ -123,6 +123,11 @@ class DiscreteTF:
     def copy(self) -> "DiscreteTF":
         return DiscreteTF(self.num, self.den, self.delay, self.dt)
 
+    def with_gain_scale(self, scale: float) -> "DiscreteTF":
+        """The same dynamics with the numerator (the gain, e.g. the velocity gain of an
+        integrating model) times ``scale``: a model of a drive that has since sped up or slowed down."""
+        return DiscreteTF(self.num * float(scale), self.den, self.delay, self.dt)
+
     def __repr__(self) -> str:
         n = " + ".join(f"{b:.6g} z^-{i + self.delay}" for i, b in enumerate(self.num))
         d = " + ".join(f"{a:.6g} z^-{j}" for j, a in enumerate(self.den))

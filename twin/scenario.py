@@ -201,6 +201,11 @@ class ControllerConfig:
     model_friction_scale: float = _f(1.0, 0.0, 10.0,
                                      "scale on the identified model's Coulomb friction: a model that has drifted "
                                      "from the plant since identification (1 = as identified)")
+    model_gain_scale: float = _f(1.0, 0.5, 2.0,
+                                 "the Smith model's velocity gain (mm/s per V) over the identified drive's: a "
+                                 "model identified in another lubrication state than the run's (App. F: one input "
+                                 "moves the leadscrew 1.6-1.75x further at medium than at light lubrication); "
+                                 "1 = as identified")
     innovation_gate_um: float = _f(50.0, 0.0, 100000.0,
                                    "vision: a measurement whose innovation (the jump of vision minus the encoder "
                                    "at its capture from the last accepted one) exceeds this is rejected as an "

@@ -126,6 +126,10 @@ class CoulombTF(DiscreteTF):
         """The same model with its friction times ``scale`` (a model the plant has drifted from)."""
         return CoulombTF(self.num, self.den, self.delay, self.dt, self.coulomb_v * float(scale))
 
+    def with_gain_scale(self, scale: float) -> "CoulombTF":
+        """The gain times ``scale``, the friction voltage kept (it is the voltage that balances it)."""
+        return CoulombTF(self.num * float(scale), self.den, self.delay, self.dt, self.coulomb_v)
+
     def linear(self) -> DiscreteTF:
         """The model without its friction."""
         return DiscreteTF(self.num, self.den, self.delay, self.dt)

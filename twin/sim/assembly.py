@@ -84,9 +84,11 @@ def build_model(s: Scenario):
         from .identification import identified_model  # noqa: PLC0415 - runs a sweep the first time
         model = identified_model(s, with_friction=choice == "identified")
     scale = s.controller.model_friction_scale
-    if scale == 1.0:
-        return model
-    return model.with_friction_scale(scale)    # the scenario refuses a scale on a linear model
+    if scale != 1.0:
+        model = model.with_friction_scale(scale)    # the scenario refuses a scale on a linear model
+    gain = s.controller.model_gain_scale
+    # a model identified in another lubrication state (App. F): its speed per volt is off
+    return model if gain == 1.0 else model.with_gain_scale(gain)
 
 
 def build_estimator(s: Scenario, reference: np.ndarray):
