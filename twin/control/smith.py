@@ -95,8 +95,7 @@ measurement itself, so the controller is plain PI:
 >>> from twin.sensing.timing import Measurement
 >>> sp = SmithPredictor(EQ_5_1, path_prediction="zoh")
 >>> sp.reset(np.zeros(2))
->>> y = sp.estimate(0, [Measurement(0, 0, np.array([1e-6, 0.0]))])
->>> y.tolist()
+>>> sp.estimate(0, [Measurement(0, 0, np.array([1e-6, 0.0]))])   # metres per axis
 [1e-06, 0.0]
 """
 
@@ -214,21 +213,24 @@ class SmithPredictor(FeedbackEstimator):
         self._residual = self.residual_mm.tolist()
         self.predicted_plant_mm = np.full(self.n_axes, np.nan)   # PA(k)
         self.predicted_model_mm = np.full(self.n_axes, np.nan)   # PM(k)
-        self.model_output_mm = pos_mm.copy()
+        self._ym = pos_mm.tolist()                          # the model outputs ym(k), mm, as floats
 
-    def estimate(self, k: int, released: list, encoder_m=None) -> np.ndarray:
+    def estimate(self, k: int, released: list, encoder_m=None) -> list[float]:
         self._ym = [m.output for m in self.models]
-        ym = np.array(self._ym)
-        self.model_output_mm = ym
         if k >= len(self._ym_hist):
             self._grow_history(k)
-        self._ym_hist[k] = ym
+        self._ym_hist[k] = self._ym
         for meas in released:
             self._add_sample(meas)
         self.residual_mm = self._predict_residual(k)
         # on Python floats, the array form's two roundings; the corrector reads them too
         self._residual = self.residual_mm.tolist()
-        return np.array([(y + e) * 1e-3 for y, e in zip(self._ym, self._residual)])
+        return [(y + e) * 1e-3 for y, e in zip(self._ym, self._residual)]    # floats, as the loop keeps them
+
+    @property
+    def model_output_mm(self) -> np.ndarray:
+        """ym(k): the model's output per axis (mm) at the last :meth:`estimate`."""
+        return np.array(self._ym)
 
     def after_control(self, k: int, voltage_v) -> None:
         # per axis on Python floats: u + Kp2 em^, the same two roundings as the array form
