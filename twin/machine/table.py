@@ -72,6 +72,7 @@ class XYTable:
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.n_substeps = int(round(control_period_s / m.opt.timestep))
+        self._later_substeps = self.n_substeps - 1       # after the period's first, split one
         if abs(self.n_substeps * m.opt.timestep - control_period_s) > 1e-12:
             raise ValueError(f"control period {control_period_s} s is not a multiple of the physics step {m.opt.timestep} s")
         self.control_period_s = control_period_s
@@ -261,8 +262,8 @@ class XYTable:
             if self.machine.drive_offset_v:
                 ctrl += self.machine.drive_offset_v
             mujoco.mj_step2(m, d)
-            if self.n_substeps > 1:
-                mujoco.mj_step(m, d, nstep=self.n_substeps - 1)
+            if self._later_substeps:
+                mujoco.mj_step(m, d, nstep=self._later_substeps)
         else:
             # the latency: the voltages output earlier reach the motor during this period
             begun = True
@@ -274,7 +275,10 @@ class XYTable:
                     nstep, begun = nstep - 1, False
                 if nstep:
                     mujoco.mj_step(m, d, nstep=nstep)
-        self._begin_period()
+        if self._lead_moves or self._friction_varies or self._schedule:
+            self._begin_period()
+        else:
+            mujoco.mj_step1(m, d)             # all _begin_period does on a table that does not change
         self._encoder = None
 
     def _begin_period(self) -> None:
