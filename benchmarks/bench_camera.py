@@ -59,7 +59,7 @@ def measure_frame(width: int = 640, height: int = 480, n: int = 40, roi_px: int 
     plant.reset([0.0, 0.0])
     data = plant.data
     cam, lcd, det = sensor.camera, sensor.display, sensor.detector
-    stages = {k: [] for k in ("draw", "upload", "capture", "detect", "total", "render", "image", "bare_render")}
+    stages = {k: [] for k in ("draw", "upload", "capture", "detect_and_wait", "total", "render", "image", "bare_render")}
 
     def show(i):
         target = np.array([1e-3 * np.sin(0.1 * i), 0.5e-3 * np.cos(0.1 * i)])
@@ -85,7 +85,7 @@ def measure_frame(width: int = 640, height: int = 480, n: int = 40, roi_px: int 
         cam.renderer.update_scene(data, camera=cam.cam_id)
         cam.renderer.render()
         b1 = time.perf_counter()
-        for k, v in zip(("draw", "upload", "capture", "detect", "total", "bare_render"),
+        for k, v in zip(("draw", "upload", "capture", "detect_and_wait", "total", "bare_render"),
                         (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t4 - t0, b1 - b0)):
             stages[k].append(v * 1e3)
     for i in range(n):
@@ -151,7 +151,7 @@ def main() -> dict:
     print("camera measurement cost (median ms per frame; ratio against a bare full-frame Renderer.render(); "
           "render + image = the capture's parts one after the other)")
     rows = [measure_frame(320, 240), measure_frame(640, 480), measure_frame(640, 480, roi_px=ROI_PX)]
-    keys = ("size", "draw", "upload", "capture", "detect", "total", "bare_render", "ratio_to_bare_render",
+    keys = ("size", "draw", "upload", "capture", "detect_and_wait", "total", "bare_render", "ratio_to_bare_render",
             "render", "image")
     print("  ".join(f"{k:>13}" for k in keys))
     for r in rows:

@@ -160,11 +160,13 @@ def test_backend_in_use_is_the_one_asked_for():
 
 
 @pytest.mark.rendering
-def test_noise_drawn_ahead_is_each_frames_own():
+@pytest.mark.parametrize("frames_before", [1, 2])
+def test_noise_drawn_ahead_is_each_frames_own(frames_before):
     """The camera draws the next frame's noise while this one is measured: its frames are
     the frames of noise drawn one by one from the same stream, seed for seed, through a
-    window of another shape (redrawn from its seed) and a stream lent to a calibration (the
-    noise waiting for the camera's own stream is left to it)."""
+    window of another shape (redrawn from its seed) and a stream lent for a while, to an
+    exposure and to a capture (the noise waiting for the camera's own stream is left to
+    it, whichever of its two buffers it is in)."""
     from twin.sensing.camera import TableCamera
 
     table = XYTable()
@@ -172,19 +174,20 @@ def test_noise_drawn_ahead_is_each_frames_own():
     ahead = TableCamera(table.model, 160, 120, rng=np.random.default_rng(9))
     by_one = TableCamera(table.model, 160, 120, rng=np.random.default_rng(9))
     data = table.data
-    lent = np.random.default_rng(5)
 
     def one_by_one(window=None):
         raw = by_one._raw(data, None, window)
         seed = int(by_one.rng.integers(2**31 - 1))
         return by_one._expose(raw, by_one._draw_noise(seed, raw.shape))
 
-    for window in (None, None, (40, 30, 64, 48), None):
+    for window in [(40, 30, 64, 48)] + [None] * frames_before:
         np.testing.assert_array_equal(ahead.capture(data, None, window), one_by_one(window))
     own, by_one_own = ahead.rng, by_one.rng
-    ahead.rng, by_one.rng = lent, np.random.default_rng(5)   # as the calibration does, for a while
+    ahead.rng, by_one.rng = np.random.default_rng(5), np.random.default_rng(5)   # as a calibration does
     np.testing.assert_array_equal(ahead.expose(ahead.irradiance(data)), by_one.expose(by_one.irradiance(data)))
-    ahead.rng, by_one.rng = own, by_one_own
     np.testing.assert_array_equal(ahead.capture(data), one_by_one())
+    ahead.rng, by_one.rng = own, by_one_own
+    for _ in range(2):
+        np.testing.assert_array_equal(ahead.capture(data), one_by_one())
     ahead.close()
     by_one.close()

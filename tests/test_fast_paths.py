@@ -202,3 +202,37 @@ def test_sensor_skipping_quiet_cycles_releases_what_a_full_poll_does(over):
         assert [(m.capture_cycle, m.release_cycle, m.position_m.tolist()) for m in a] == \
                [(m.capture_cycle, m.release_cycle, m.position_m.tolist()) for m in b]
     assert fast.sensor.stats() == full.sensor.stats() and fast.sensor.stats()["measurements"] > 0
+
+
+def test_loop_logs_what_any_controller_hands_it():
+    """The loop's float logs take numpy arrays and numpy bools from a controller as the
+    plain ones' floats: the same run."""
+    from twin.scenario import load_scenario
+    from twin.sim.assembly import assemble
+    from twin.sim.loop import simulate
+
+    s = load_scenario("default", ["run.duration_s=1", "run.warmup_s=0.2"])
+    plain = simulate(s)
+    parts = assemble(s)
+    inner = parts.controller
+
+    class AsArrays:                       # a wrapper around the controller, numpy in and out
+        def reset(self, position_m):
+            inner.reset(position_m)
+
+        def update(self, k, released, encoder_m=None):
+            u, y = inner.update(k, released, np.array(encoder_m))
+            return np.array(u), np.array(y)
+
+        @property
+        def limited(self):
+            return np.bool_(inner.limited)
+
+        def stats(self):
+            return inner.stats()
+
+    parts.controller = AsArrays()
+    wrapped = simulate(s, parts=parts)
+    assert wrapped.status == "ok"
+    for name in ("true_m", "encoder_m", "feedback_m", "voltage_v", "voltage_limited"):
+        np.testing.assert_array_equal(getattr(wrapped, name), getattr(plain, name), err_msg=name)

@@ -251,7 +251,7 @@ class XYTable:
         return float(self.data.time)
 
     def step(self, voltage_v) -> None:
-        """Apply motor voltages (clipped to the limit) for one control period."""
+        """Apply the motor voltages, one per axis (clipped to the limit), for one control period."""
         m, d = self.model, self.data
         # the period's first physics step was begun at the end of the last one (mj_step1:
         # positions and velocities); the voltages go in before it is finished (mj_step2),

@@ -111,6 +111,8 @@ def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Rend
 
 
 _NOISE_THREAD = None
+#: the noise buffer of frames whose noise is drawn when they are exposed (not ahead)
+INLINE_SLOT = 2
 
 
 def _noise_thread():
@@ -355,7 +357,7 @@ class TableCamera:
     def expose(self, irradiance: np.ndarray) -> np.ndarray:
         """Sensor noise and 8-bit quantisation of a noise-free image."""
         img = np.array(irradiance, dtype=np.float32)          # a copy: the input is kept
-        return self._expose(img, self._draw_noise(self._next_seed(), img.shape))
+        return self._expose(img, self._draw_noise(self._next_seed(), img.shape, INLINE_SLOT))
 
     def _next_seed(self) -> int | None:
         """This frame's noise seed from the camera's stream (None: a noiseless sensor).
@@ -371,8 +373,10 @@ class TableCamera:
             return int(self.rng.integers(2**31 - 1))
         return None
 
-    def _draw_noise(self, seed: int | None, shape, slot: int = 0) -> np.ndarray | None:
-        """Unit Gaussian noise for a frame of ``shape``, from ``seed`` (into buffer ``slot``)."""
+    def _draw_noise(self, seed: int | None, shape, slot: int = INLINE_SLOT) -> np.ndarray | None:
+        """Unit Gaussian noise for a frame of ``shape``, from ``seed`` (into buffer ``slot``:
+        0 and 1 take turns for the noise drawn ahead, :data:`INLINE_SLOT` is for noise drawn
+        where it is needed, which must not overwrite noise waiting for its frame)."""
         if seed is None:
             return None
         # OpenCV's generator is ~5x faster than numpy's for a full frame; it is re-seeded
@@ -399,13 +403,14 @@ class TableCamera:
 
     def _has_ahead(self) -> bool:
         """Whether noise drawn ahead from the current stream waits (a calibration lends the
-        camera another stream for a while: what was drawn from this one waits for it)."""
+        camera another stream for a while: what was drawn from this one waits for it; a
+        stream replaced for good leaves it waiting, and frames then draw their own)."""
         return self._ahead is not None and self._ahead[0] is self.rng
 
     def _take_ahead(self, shape) -> np.ndarray | None:
         """The noise drawn ahead (:meth:`_draw_ahead`), for a frame of ``shape``."""
         if not self._has_ahead():
-            return self._draw_noise(self._next_seed(), shape)
+            return self._draw_noise(self._next_seed(), shape, INLINE_SLOT)
         _, seed, ahead_shape, slot, future = self._ahead
         self._ahead = None
         unit = future.result()

@@ -95,7 +95,7 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
                     break
                 fb.fromlist(y_hat)
                 u_log.fromlist(u)
-                limited.append(controller.limited)
+                limited.append(1 if controller.limited else 0)     # numpy's bools too
                 if has_violation and k % VIOLATION_STRIDE == 0:
                     states.fromlist(plant.coupling_state())
                 step(u)
