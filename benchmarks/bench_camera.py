@@ -59,7 +59,8 @@ def measure_frame(width: int = 640, height: int = 480, n: int = 40, roi_px: int 
     plant.reset([0.0, 0.0])
     data = plant.data
     cam, lcd, det = sensor.camera, sensor.display, sensor.detector
-    stages = {k: [] for k in ("draw", "upload", "capture", "detect_and_wait", "total", "render", "image", "bare_render")}
+    stages = {k: [] for k in ("draw", "upload", "capture", "detect_and_wait", "total", "render", "image",
+                              "bare_render")}
 
     def show(i):
         target = np.array([1e-3 * np.sin(0.1 * i), 0.5e-3 * np.cos(0.1 * i)])
