@@ -275,10 +275,7 @@ class XYTable:
                     nstep, begun = nstep - 1, False
                 if nstep:
                     mujoco.mj_step(m, d, nstep=nstep)
-        if self._lead_moves or self._friction_varies or self._schedule:
-            self._begin_period()
-        else:
-            mujoco.mj_step1(m, d)             # all _begin_period does on a table that does not change
+        self._begin_period()
         self._encoder = None
 
     def _begin_period(self) -> None:

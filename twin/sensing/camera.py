@@ -38,7 +38,8 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import NamedTuple
 
 import cv2
 import mujoco
@@ -108,6 +109,15 @@ def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Rend
     except Exception as exc:
         raise BackendError(f"{BACKEND_HINTS[backend]} [{_one_line(exc)}]") from None
     return renderer
+
+
+class _NoiseAhead(NamedTuple):
+    """A frame's unit noise being drawn ahead on the helper thread."""
+    stream: np.random.Generator    # the noise stream its seed came from
+    seed: int
+    shape: tuple
+    slot: int                      # its buffer (0 or 1, in turn)
+    future: Future
 
 
 _NOISE_THREAD = None
@@ -244,7 +254,7 @@ class TableCamera:
             self._roi = _Readout(model, min(w + 2 * self._pad, self.width), min(h + 2 * self._pad, self.height),
                                  (self.width, self.height))
         self._noise = {}           # unit-noise buffers by (frame shape, slot), reused frame to frame
-        self._ahead = None         # (stream, seed, shape, slot, future): the next frame's noise, being drawn
+        self._ahead: _NoiseAhead | None = None      # the next frame's noise, being drawn
         self._slot = 0
         self._shot_lut = None
         self.renders = 0
@@ -359,17 +369,21 @@ class TableCamera:
         img = np.array(irradiance, dtype=np.float32)          # a copy: the input is kept
         return self._expose(img, self._draw_noise(self._next_seed(), img.shape, INLINE_SLOT))
 
+    @property
+    def noisy(self) -> bool:
+        """Whether the sensor adds noise (read noise or shot noise)."""
+        return self.read_noise_dn > 0 or self.shot_noise
+
     def _next_seed(self) -> int | None:
         """This frame's noise seed from the camera's stream (None: a noiseless sensor).
 
         The seed of noise drawn ahead (:meth:`_draw_ahead`) comes first: whoever takes the
         next seed takes the seeds in the stream's order."""
         if self._has_ahead():
-            _, seed, _, _, future = self._ahead
-            self._ahead = None
-            future.result()                  # its buffer is not written behind anyone's back
-            return seed
-        if self.read_noise_dn > 0 or self.shot_noise:
+            ahead, self._ahead = self._ahead, None
+            ahead.future.result()            # its buffer is not written behind anyone's back
+            return ahead.seed
+        if self.noisy:
             return int(self.rng.integers(2**31 - 1))
         return None
 
@@ -399,22 +413,21 @@ class TableCamera:
             return
         self._slot ^= 1                      # the other buffer: the last one may still be in use
         future = _noise_thread().submit(self._draw_noise, seed, shape, self._slot)
-        self._ahead = (self.rng, seed, shape, self._slot, future)
+        self._ahead = _NoiseAhead(self.rng, seed, shape, self._slot, future)
 
     def _has_ahead(self) -> bool:
         """Whether noise drawn ahead from the current stream waits (a calibration lends the
         camera another stream for a while: what was drawn from this one waits for it; a
         stream replaced for good leaves it waiting, and frames then draw their own)."""
-        return self._ahead is not None and self._ahead[0] is self.rng
+        return self._ahead is not None and self._ahead.stream is self.rng
 
     def _take_ahead(self, shape) -> np.ndarray | None:
         """The noise drawn ahead (:meth:`_draw_ahead`), for a frame of ``shape``."""
         if not self._has_ahead():
             return self._draw_noise(self._next_seed(), shape, INLINE_SLOT)
-        _, seed, ahead_shape, slot, future = self._ahead
-        self._ahead = None
-        unit = future.result()
-        return unit if ahead_shape == shape else self._draw_noise(seed, shape, slot)
+        ahead, self._ahead = self._ahead, None
+        unit = ahead.future.result()
+        return unit if ahead.shape == shape else self._draw_noise(ahead.seed, shape, ahead.slot)
 
     def _expose(self, img: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
         """:meth:`expose` of a float32 image (overwritten) or of the uint8 render itself, with
@@ -451,21 +464,19 @@ class TableCamera:
         rasteriser wants both cores (the first frame's is drawn beside its render).  Seeds come from
         the stream in the same order as drawn one by one, so the numbers are the same.
         """
-        if not (self.read_noise_dn > 0 or self.shot_noise):
+        if not self.noisy:
             return self._expose(self._raw(data, velocity_m_s, window), None)
         x0, y0, w, h = window or self.full_window
-        if not self._has_ahead():
-            self._draw_ahead((h, w))
+        self._draw_ahead((h, w))             # the first frame's, beside its render
         raw = self._raw(data, velocity_m_s, window)
         unit = self._take_ahead((h, w))
-        if not self._has_ahead():
-            self._draw_ahead((h, w))         # beside this frame's exposure and measurement
+        self._draw_ahead((h, w))             # the next one's, beside this one's exposure and measurement
         return self._expose(raw, unit)
 
     def wait_ahead(self) -> None:
         """Until the noise drawn ahead is in (a benchmark charges it to the frame)."""
         if self._ahead is not None:
-            self._ahead[4].result()
+            self._ahead.future.result()
 
     def field_of_view_m(self, distance_m: float) -> np.ndarray:
         """Width and height of the field seen at a distance (ideal pinhole)."""

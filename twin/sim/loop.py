@@ -115,8 +115,9 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
     true, enc, fb, u_log = (_rows(log, m) for log in (true, enc, fb, u_log))
     n_violations = (m + VIOLATION_STRIDE - 1) // VIOLATION_STRIDE
     viol = plant.coupling_violations_m(states)[:n_violations] if has_violation else None
+    law = np.frombuffer(limited, dtype=np.int8)[:m] != 0
     voltage_limited = np.zeros(m, dtype=bool)        # a safe stop's cycles are not the law's
-    voltage_limited[:min(m, len(limited))] = np.frombuffer(limited, dtype=np.int8)[:m] != 0
+    voltage_limited[:len(law)] = law
     return RunResult(
         scenario=s, t_s=np.arange(m) * dt, reference_m=ref[:m].copy(), true_m=true, encoder_m=enc,
         feedback_m=fb, voltage_v=u_log, carriage_m=_rows(carriage, m) if has_carriage else true,
