@@ -15,7 +15,8 @@ best: parallel / serial >= (CPU / cores) / serial wall, printed as the bound.
 
 The two tables must be the same (the runs are deterministic wherever they run).
 
-Run ``python -m benchmarks.bench_demo`` (or ``make bench``).
+Run ``python -m benchmarks.bench_demo`` (or ``make bench``); ``--set KEY=VALUE`` measures a
+variant of the demo (``--set sensor.roi_px=192``: the camera set-ups on a region of interest).
 """
 
 from __future__ import annotations
@@ -50,11 +51,13 @@ def _twin(args: list[str], out: Path) -> tuple[float, float, dict]:
     return wall, cpu, {n: (m["rms_planar_error_um"], m["max_planar_error_um"]) for n, m in table.items()}
 
 
-def measure() -> dict:
+def measure(settings: list[str] = ()) -> dict:
+    """Serial and parallel demo; ``settings``: ``KEY=VALUE`` overrides for both (a variant)."""
+    extra = [a for kv in settings for a in ("--set", kv)]
     with tempfile.TemporaryDirectory(prefix="twin-bench-demo-") as tmp:
-        serial_s, serial_cpu, serial = _twin(["--workers", "1", "--set", 'sensor.render_worker="off"'],
+        serial_s, serial_cpu, serial = _twin(["--workers", "1", "--set", 'sensor.render_worker="off"', *extra],
                                              Path(tmp) / "serial")
-        parallel_s, parallel_cpu, parallel = _twin([], Path(tmp) / "parallel")
+        parallel_s, parallel_cpu, parallel = _twin(extra, Path(tmp) / "parallel")
     cores = usable_cores()
     return {"serial_s": serial_s, "parallel_s": parallel_s, "demo_parallel_over_serial": parallel_s / serial_s,
             "serial_cpu_s": serial_cpu, "parallel_cpu_s": parallel_cpu, "cores": cores,
@@ -63,9 +66,10 @@ def measure() -> dict:
             "same_table": serial == parallel, "table_um": parallel}
 
 
-def main() -> dict:
-    r = measure()
-    print("make demo (twin compare as-built, its default set-ups, plot and recording), wall time from outside:")
+def main(settings: list[str] = ()) -> dict:
+    r = measure(settings)
+    print("make demo (twin compare as-built, its default set-ups, plot and recording"
+          + (f"; {' '.join(settings)}" if settings else "") + "), wall time from outside:")
     print(f"  serial (one set-up after another, frames in the loop)  {r['serial_s']:7.1f} s   "
           f"(CPU of all its processes {r['serial_cpu_s']:.1f} s)")
     print(f"  parallel (set-ups over the cores, a worker each)        {r['parallel_s']:7.1f} s   "
@@ -78,4 +82,8 @@ def main() -> dict:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    main()
+    import argparse
+    parser = argparse.ArgumentParser(description="make demo in parallel against its serial run")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="a scenario override for both runs (a variant, e.g. sensor.roi_px=192)")
+    main(parser.parse_args().set)
