@@ -41,7 +41,8 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
     progress : callable, optional
         ``progress(k_done, n_total)`` called every few hundred cycles (a progress bar).
     parts : Parts, optional
-        Pre-assembled parts (benchmarks reuse them).
+        Pre-assembled parts (benchmarks reuse them; their owner closes them).  Parts made
+        here are closed here once the result is made.
     """
     s = scenario
     p = parts or assemble(s)
@@ -118,7 +119,7 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
     law = np.frombuffer(limited, dtype=np.int8)[:m] != 0
     voltage_limited = np.zeros(m, dtype=bool)        # a safe stop's cycles are not the law's
     voltage_limited[:len(law)] = law
-    return RunResult(
+    result = RunResult(
         scenario=s, t_s=np.arange(m) * dt, reference_m=ref[:m].copy(), true_m=true, encoder_m=enc,
         feedback_m=fb, voltage_v=u_log, carriage_m=_rows(carriage, m) if has_carriage else true,
         coupling_violation_m=viol,
@@ -129,6 +130,11 @@ def simulate(scenario: Scenario, progress=None, parts: Parts | None = None) -> R
         estimator_stats=controller.stats(), safety=monitor.summary(),
         camera_frames=list(getattr(sensor, "frames_for_recording", ())),
     )
+    if parts is None and hasattr(sensor, "close"):
+        # parts made here are freed here: GL contexts closed by the thread that made them,
+        # not by whichever thread the collector runs on later (EGL refuses that)
+        sensor.close()
+    return result
 
 
 def _rows(log: array, m: int) -> np.ndarray:
