@@ -33,7 +33,8 @@
   <size memory="4M"/>
   <visual>
     <global offwidth="1280" offheight="960"/>
-    <quality shadowsize="0"/>
+    <!-- one sample per pixel: the camera sees a texture (see README, Rendering) -->
+    <quality shadowsize="0" offsamples="0"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" specular="0 0 0"/>
   </visual>
 

@@ -235,6 +235,7 @@ def calibration_key(model: mujoco.MjModel, camera: TableCamera, display: LCDDisp
         "lcd": [display._origin.tolist(), float(display.pitch_x_m)],
         "mat": model.mat_rgba[mat].tolist() + [float(model.mat_emission[mat])],
         "light": model.vis.headlight.ambient.tolist() + model.vis.headlight.diffuse.tolist(),
+        "samples": int(model.vis.quality.offsamples),      # multisampling changes edge pixels
         "optics": [camera.defocus_px, camera.distortion_k1, camera.read_noise_dn, camera.shot_noise,
                    camera.full_well_e],
         "target": [display.target, display.radius_px], "margin": detector.margin_px,
