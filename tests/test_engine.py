@@ -37,6 +37,28 @@ def test_the_three_engines_give_the_same_results_in_task_order():
     assert serial == local == [t * t for t in tasks]
 
 
+def test_a_cluster_closed_behind_its_caller_is_gone_once_waited_for():
+    me = psutil.Process()
+    with Pool(2, close_behind=True) as p:
+        assert p.map(_square, range(4)) == [0, 1, 4, 9]
+        assert p.started.is_set()
+        workers = [c for c in me.children(recursive=True)            # not multiprocessing's resource tracker
+                   if c.is_running() and "resource_tracker" not in " ".join(c.cmdline())]
+    assert len(workers) >= 2 and engine._CLOSING            # the block left; the close goes on behind it
+    engine.wait_closed()
+    assert not engine._CLOSING
+    assert not [w for w in workers if w.is_running() and w.status() != psutil.STATUS_ZOMBIE]
+    with Pool(2, close_behind=True) as p:                   # an exception closes at once, as always
+        with pytest.raises(ZeroDivisionError):
+            with p:
+                p.map(_reciprocal, [1, 0])
+    assert not engine._CLOSING
+
+
+def _reciprocal(x):
+    return 1 / x
+
+
 def test_sigterm_ends_the_workers_and_frees_the_callers_pipes(tmp_path):
     """The defect: SIGTERM on `twin sweep` killed only the parent; its pool's workers went on
     running and held the caller's stdout/stderr open, so the caller never saw EOF."""

@@ -128,6 +128,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("twin: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if "twin.analyses.engine" in sys.modules:      # a local cluster closed behind its command
+            sys.modules["twin.analyses.engine"].wait_closed()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -41,8 +41,10 @@ it runs).
 from __future__ import annotations
 
 import csv
+import importlib
 import json
 import tempfile
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -408,6 +410,20 @@ def write_setup_scenarios(rows, out: Path, command: str) -> None:
         write_scenario(folder, r.scenario, f"{command}  (set-up {name})")
 
 
+def _preload(modules: list[str], after: threading.Event) -> threading.Thread:
+    """Import ``modules`` on a thread once ``after`` is set (started; join it before using them)."""
+    def load():
+        after.wait(timeout=60.0)
+        for name in modules:
+            try:
+                importlib.import_module(name)
+            except Exception:  # noqa: BLE001 - the import where the module is used says what is wrong
+                return
+    loading = threading.Thread(target=load, name="twin-preload", daemon=True)
+    loading.start()
+    return loading
+
+
 def run_command(args) -> int:
     from ..sim.metrics import json_safe  # noqa: PLC0415
     from ..sim.provenance import command_of, default_output_dir, note_replaced, write_provenance  # noqa: PLC0415
@@ -420,7 +436,8 @@ def run_command(args) -> int:
     note_replaced(out, s)
     from ..sensing.frame_worker import usable_cores  # noqa: PLC0415
     from .engine import pool_from_args  # noqa: PLC0415
-    pool = pool_from_args(args, default_workers=usable_cores())       # a bad --workers / --scheduler: exit 2
+    # a bad --workers / --scheduler: exit 2; a local cluster closes while the figures are drawn
+    pool = pool_from_args(args, default_workers=usable_cores(), close_behind=True)
 
     def progress(name, i, n):
         if i < 0:
@@ -434,11 +451,17 @@ def run_command(args) -> int:
         n_runs = len(setups) * (2 if s.trajectory.kind == "circle" and not args.one_direction else 1)
         pool.connect()                                                 # a wrong address fails before any run
         bar = progress_bar(n_runs, f"{n_runs} runs on {pool.describe(n_runs)}", "run")
+        # the figures' and the recording's libraries load while the runs go on elsewhere
+        # (matplotlib and rerun: ~0.6 s a user would otherwise wait for after the last run),
+        # once the cluster is up (not slowing its start)
+        preload = _preload(["twin.sim.plotting", "twin.analyses.circular.plots"]
+                           + (["twin.sim.recording"] if args.rerun else []), after=pool.started)
         rows = compare(s, setups, both_directions=not args.one_direction, pool=pool,
                        table_path=table_path, done=lambda label: bar.update(1))
         bar.close()
     else:
         rows = compare(s, setups, progress, both_directions=not args.one_direction, table_path=table_path)
+        preload = None
     out.mkdir(parents=True, exist_ok=True)
     if calibrated:
         from ..sim.assembly import load_compensation  # noqa: PLC0415
@@ -456,6 +479,8 @@ def run_command(args) -> int:
     write_csv(rows, out / "compare.csv")
     atomic_write_text(out / "compare.json", json.dumps(json_safe({n: m for n, _, m in rows}), indent=2,
                                                        allow_nan=False) + "\n")
+    if preload is not None:
+        preload.join()
     factor = plot_compare(rows, out / "compare.png")
     learning = plot_learning(rows, out / "learning.png")
     write_provenance(out, s, args)

@@ -37,7 +37,8 @@ import threading
 
 from ..errors import UsageError
 
-__all__ = ["Pool", "Terminated", "scheduler_address", "add_engine_arguments", "pool_from_args", "SCHEDULER_ENV"]
+__all__ = ["Pool", "Terminated", "scheduler_address", "add_engine_arguments", "pool_from_args", "wait_closed",
+           "SCHEDULER_ENV"]
 
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
 CONNECT_TIMEOUT_S = 10.0
@@ -83,12 +84,12 @@ def add_engine_arguments(q, workers_default: int | None = 2) -> None:
                    help=f"send the cases to this Dask cluster (default ${SCHEDULER_ENV}, else run locally)")
 
 
-def pool_from_args(args, default_workers: int | None = None) -> "Pool":
+def pool_from_args(args, default_workers: int | None = None, close_behind: bool = False) -> "Pool":
     """The pool ``--workers`` / ``--scheduler`` ask for (a bad value: exit 2); default: every core."""
     workers = args.workers if args.workers is not None else (default_workers or os.cpu_count() or 1)
     if workers < 1:
         raise UsageError(f"--workers {workers}: at least 1")
-    return Pool(workers, getattr(args, "scheduler", None))
+    return Pool(workers, getattr(args, "scheduler", None), close_behind=close_behind)
 
 
 class Pool:
@@ -101,13 +102,21 @@ class Pool:
     scheduler : str, optional
         A Dask scheduler address; default ``$DASK_SCHEDULER_ADDRESS``; None: local.
 
+    close_behind : bool
+        Leaving the block normally, close the local cluster on a thread while the caller
+        goes on (a command's figures: the close is ~0.5 s of waiting for processes to
+        end); :func:`wait_closed` waits for it (the ``twin`` command does before it returns).
+
     Use it as a context manager.  Leaving the block on an exception (Ctrl-C, SIGTERM)
     cancels what was still queued and ends the local cluster's workers at once.
     """
 
-    def __init__(self, workers: int = 1, scheduler: str | None = None):
+    def __init__(self, workers: int = 1, scheduler: str | None = None, close_behind: bool = False):
         self.workers = max(1, int(workers))
         self.address = scheduler_address(scheduler)
+        self.close_behind = bool(close_behind)
+        #: set once a cluster is there to take tasks (a local one started, a remote one reached)
+        self.started = threading.Event()
         self._client = self._cluster = None
         self._futures = []
         self._old_term = None
@@ -135,6 +144,7 @@ class Pool:
                 raise UsageError(f"{self.address}: no Dask scheduler answers there ({type(exc).__name__}); start "
                                  "one with `dask scheduler` and `dask worker ADDRESS`, or leave --scheduler "
                                  f"and ${SCHEDULER_ENV} unset to run locally") from None
+            self.started.set()
             if not self._client.scheduler_info().get("workers"):
                 print(f"twin: warning: the Dask cluster at {self.address} has no workers yet; the cases wait "
                       "for one", file=sys.stderr)
@@ -155,6 +165,7 @@ class Pool:
                                          silence_logs=logging.ERROR, scheduler_port=0, env=share,
                                          scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
             self._client = Client(self._cluster, set_as_default=False)
+        self.started.set()
 
     # -- running -------------------------------------------------------------------------
 
@@ -231,7 +242,15 @@ class Pool:
 
     def __exit__(self, exc_type, exc, tb):
         try:
-            self._close(cancel=exc_type is not None)
+            if exc_type is None and self.close_behind and self._cluster is not None:
+                held = self._client, self._cluster, self._futures
+                self._client = self._cluster = None
+                self._futures = []
+                closing = threading.Thread(target=_end, args=(*held, False), name="twin-cluster-close")
+                closing.start()
+                _CLOSING.append(closing)
+            else:
+                self._close(cancel=exc_type is not None)
         finally:
             if self._old_term is not None:
                 signal.signal(signal.SIGTERM, self._old_term)
@@ -247,22 +266,37 @@ class Pool:
         # SIGTERM again while closing must not cut the close short
         if self._old_term is not None:
             signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        own = _worker_processes(cluster)
-        # the results are in: a slow or failed close (a loaded machine, a worker being
-        # restarted) must not fail the command; our own workers are then ended by handle
-        with contextlib.suppress(Exception):
-            if cancel and futures and client is not None:
-                client.cancel(futures, force=True)   # nothing of ours left queued on a shared cluster
-        with contextlib.suppress(Exception):
-            if client is not None:
-                client.close(timeout=CONNECT_TIMEOUT_S)
-        with contextlib.suppress(Exception):
-            if cluster is not None:
-                cluster.close(timeout=CLOSE_TIMEOUT_S)
-        for proc in own:
-            if proc.is_alive():
-                proc.kill()
-                proc.join(timeout=5)
+        _end(client, cluster, futures, cancel)
+
+
+#: local clusters being closed behind their callers (:attr:`Pool.close_behind`)
+_CLOSING: list[threading.Thread] = []
+
+
+def wait_closed() -> None:
+    """Until every local cluster closed behind its caller has ended."""
+    while _CLOSING:
+        _CLOSING.pop().join()
+
+
+def _end(client, cluster, futures, cancel: bool) -> None:
+    """Close a client and its local cluster (cancelling ``futures`` first if ``cancel``)."""
+    own = _worker_processes(cluster)
+    # the results are in: a slow or failed close (a loaded machine, a worker being
+    # restarted) must not fail the command; our own workers are then ended by handle
+    with contextlib.suppress(Exception):
+        if cancel and futures and client is not None:
+            client.cancel(futures, force=True)   # nothing of ours left queued on a shared cluster
+    with contextlib.suppress(Exception):
+        if client is not None:
+            client.close(timeout=CONNECT_TIMEOUT_S)
+    with contextlib.suppress(Exception):
+        if cluster is not None:
+            cluster.close(timeout=CLOSE_TIMEOUT_S)
+    for proc in own:
+        if proc.is_alive():
+            proc.kill()
+            proc.join(timeout=5)
 
 
 def _worker_processes(cluster) -> list:
