@@ -22,7 +22,7 @@ AIMS = (("camera_loop_rtf_10hz", ">=", 8.0), ("camera_loop_rtf_30hz", ">=", 3.0)
         ("measurement_over_bare_render", "<=", 1.2), ("roi_measurement_over_bare_full_render", "<=", 1.0),
         ("demo_parallel_over_serial", "<=", 0.6))
 HEADLINE = {key for key, _, _ in AIMS} | {"loop_over_bare", "serial_parallel_identical", "camera_loop_rtf_config",
-                                          "demo_parallel_over_serial_bound",
+                                          "demo_parallel_over_serial_bound", "measurement_over_bare_render_4x_samples",
                                           "camera_loop_rtf_10hz_full_frame", "camera_loop_rtf_30hz_full_frame"}
 
 

@@ -5,7 +5,9 @@ Everything is measured in this run on this machine:
 - per measurement (:func:`measure_frame`): draw the target (dirty rect) + upload the changed
   texture rectangle + render + image formation (noise, quantisation) + detect, against a
   bare ``Renderer.render()`` of the full frame (``update_scene`` + ``render``, nothing
-  else), the two interleaved; at the full frame and with a region of interest;
+  else), the two interleaved; at the full frame and with a region of interest; beside them
+  the same bare render at MuJoCo's default of 4 samples a pixel (``bare_render_4x``: the
+  camera renders one, ``models/README.md``), the frame the ratio's aim was set against;
 - the real-time factor of a 10 s run of the default sine on the rendered camera, 100 ms
   delay, Smith predictor, at 10 Hz (``interval_cycles = 50``) and 30 Hz (17), each with
   frames measured in the loop or beside it (a :class:`~twin.sensing.frame_worker.FrameWorker`
@@ -23,7 +25,9 @@ import time
 import mujoco
 import numpy as np
 
+from twin.machine.table import MODEL_PATH
 from twin.scenario import load_scenario
+from twin.sensing.camera import make_renderer
 from twin.sim.assembly import assemble
 from twin.sim.loop import simulate
 from twin.sim.metrics import compute_metrics
@@ -60,7 +64,13 @@ def measure_frame(width: int = 640, height: int = 480, n: int = 40, roi_px: int 
     data = plant.data
     cam, lcd, det = sensor.camera, sensor.display, sensor.detector
     stages = {k: [] for k in ("draw", "upload", "capture", "detect_and_wait", "total", "render", "image",
-                              "bare_render")}
+                              "bare_render", "bare_render_4x")}
+    # for comparison: the same bare render at MuJoCo's default of 4 samples a pixel (the
+    # camera renders one: models/README.md, Rendering); a model of its own, the same LCD picture
+    model_4x = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+    model_4x.vis.quality.offsamples = 4
+    data_4x = mujoco.MjData(model_4x)
+    renderer_4x = make_renderer(model_4x, height, width)
 
     def show(i):
         target = np.array([1e-3 * np.sin(0.1 * i), 0.5e-3 * np.cos(0.1 * i)])
@@ -100,10 +110,26 @@ def measure_frame(width: int = 640, height: int = 480, n: int = 40, roi_px: int 
         r2 = time.perf_counter()
         stages["render"].append((r1 - r0) * 1e3)
         stages["image"].append((r2 - r1) * 1e3)
+    # a pass of its own for the 4-sample render (its larger buffers, between the measurements,
+    # would leave them a colder cache than the camera's own renders do)
+    model_4x.tex_data[:] = plant.model.tex_data
+    data_4x.qpos[:] = data.qpos
+    mujoco.mj_kinematics(model_4x, data_4x)
+    mujoco.mj_camlight(model_4x, data_4x)
+    renderer_4x._gl_context.make_current()
+    mujoco.mjr_uploadTexture(model_4x, renderer_4x._mjr_context, lcd.tex_id)
+    for i in range(n + 1):
+        b0 = time.perf_counter()
+        renderer_4x.update_scene(data_4x, camera=cam.cam_id)
+        renderer_4x.render()
+        if i:                                # the first: the texture's first use after its upload
+            stages["bare_render_4x"].append((time.perf_counter() - b0) * 1e3)
     uploads = lcd.uploads
     sensor.close()
+    renderer_4x.close()
     out = {k: float(np.median(v)) for k, v in stages.items()}
     out["ratio_to_bare_render"] = out["total"] / out["bare_render"]
+    out["ratio_to_bare_render_4x"] = out["total"] / out["bare_render_4x"]
     out["size"] = f"{width}x{height}" + (f" roi {roi_px}" if roi_px else "")
     out["uploads"] = uploads
     return out
@@ -150,10 +176,10 @@ def measure_loop(duration_s: float = 10.0, repeats: int = 2) -> dict:
 def main() -> dict:
     """Print the benchmark tables; returns the figures for ``results/bench.json``."""
     print("camera measurement cost (median ms per frame; ratio against a bare full-frame Renderer.render(); "
-          "render + image = the capture's parts one after the other)")
+          "render + image = the capture's parts one after the other; _4x: the bare render at 4 samples a pixel)")
     rows = [measure_frame(320, 240), measure_frame(640, 480), measure_frame(640, 480, roi_px=ROI_PX)]
     keys = ("size", "draw", "upload", "capture", "detect_and_wait", "total", "bare_render", "ratio_to_bare_render",
-            "render", "image")
+            "render", "image", "bare_render_4x", "ratio_to_bare_render_4x")
     print("  ".join(f"{k:>13}" for k in keys))
     for r in rows:
         print("  ".join(f"{r[k]:>13}" if isinstance(r[k], str) else f"{r[k]:>13.2f}" for k in keys))
@@ -175,6 +201,7 @@ def main() -> dict:
         "measurement": {r["size"]: r for r in rows},
         "measurement_over_bare_render": rows[1]["ratio_to_bare_render"],
         "roi_measurement_over_bare_full_render": rows[2]["ratio_to_bare_render"],
+        "measurement_over_bare_render_4x_samples": rows[1]["ratio_to_bare_render_4x"],
         "camera_loop": lp["rows"],
         "camera_loop_rtf_10hz": by[(50, ROI_PX, BESIDE)]["real_time_factor"],
         "camera_loop_rtf_30hz": by[(17, ROI_PX, BESIDE)]["real_time_factor"],
