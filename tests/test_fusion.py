@@ -190,3 +190,15 @@ def test_the_fusion_gate_holds_outliers_out_and_innovation_gate_0_turns_it_off()
     assert on["status"] == "ok" and on["fusion"]["rejected"] > 0
     assert off["fusion"]["rejected"] == 0
     assert off["status"] == "safe-stop" or off["rms_planar_error_um"] > 3 * on["rms_planar_error_um"]
+
+
+def test_vision_lost_is_summarised_whichever_set_up_comes_first():
+    """An encoder set-up runs without the sensor's faults, so the blackout is read from the
+    set-ups with vision, wherever they stand in the list."""
+    from twin.analyses.learning import vision_loss_summary
+    s = as_built("run.duration_s=6", "run.warmup_s=1", "sensor.blackouts=[[4.0, 5.0]]")
+    rows = compare(s, ["encoder-pi", "fusion"])
+    assert not rows[0][1].scenario.sensor.blackouts and rows[1][1].scenario.sensor.blackouts
+    text = vision_loss_summary(rows)
+    assert text is not None and text.startswith("vision lost from 4 s") and "fusion" in text
+    assert vision_loss_summary(rows[:1]) is None           # no vision, nothing lost

@@ -81,11 +81,11 @@ def vision_loss_summary(rows) -> str | None:
     """After the first blackout starts: each set-up's error before it and its growth after,
     the largest one-cycle step of its feedback correction around the loss, and the drift of
     the machine's tool offset over the same time (None if the scenario has no blackout)."""
-    blackouts = rows[0][1].scenario.sensor.blackouts
-    if not blackouts:
+    # the first set-up with vision (an encoder set-up runs without the sensor's faults)
+    r0 = next((r for _, r, _ in rows if r.scenario.sensor.blackouts), None)
+    if r0 is None:
         return None
-    t0, t1 = blackouts[0]
-    r0 = rows[0][1]
+    t0, t1 = r0.scenario.sensor.blackouts[0]
     end = min(t1, r0.t_s[-1])
     drift = injected_drift_um(r0, t0)
     lines = [f"vision lost from {t0:g} s to {min(t1, r0.t_s[-1] + r0.scenario.control_period_s):g} s: the machine's "

@@ -169,8 +169,10 @@ def comparison_error_panels(fig, spec_ok, spec_bad, runs: list[Drawn], scenario_
     warmup = runs[0].result.scenario.run.warmup_s
     good = [d for d in runs if d.ok]
     bad = [d for d in runs if not d.ok]
+    # the blackouts of the set-ups with vision (an encoder set-up runs without the sensor's faults)
+    lost = next((d.result.scenario.sensor.blackouts for d in runs if d.result.scenario.sensor.blackouts), ())
     error_panel(fig.add_subplot(spec_ok), _run_curves(good), f"planar error of the true tool point: {scenario_name}",
-                warmup, legend_cols=2 if len(good) > 3 else 1, lost=runs[0].result.scenario.sensor.blackouts)
+                warmup, legend_cols=2 if len(good) > 3 else 1, lost=lost)
     if bad and spec_bad is not None:
         error_panel(fig.add_subplot(spec_bad), _run_curves(bad), "set-ups that did not complete (own scale)", warmup,
                     legend_cols=2 if len(bad) > 2 else 1, warmup_label=False, decades_per_row=1.0)
