@@ -243,10 +243,7 @@ class Pool:
     def __exit__(self, exc_type, exc, tb):
         try:
             if exc_type is None and self.close_behind and self._cluster is not None:
-                held = self._client, self._cluster, self._futures
-                self._client = self._cluster = None
-                self._futures = []
-                closing = threading.Thread(target=_end, args=(*held, False), name="twin-cluster-close")
+                closing = threading.Thread(target=_end, args=(*self._detach(), False), name="twin-cluster-close")
                 closing.start()
                 _CLOSING.append(closing)
             else:
@@ -257,10 +254,15 @@ class Pool:
                 self._old_term = None
         return False
 
-    def _close(self, cancel: bool) -> None:
-        client, cluster, futures = self._client, self._cluster, self._futures
+    def _detach(self) -> tuple:
+        """(client, cluster, futures), no longer this pool's (a later block starts afresh)."""
+        held = self._client, self._cluster, self._futures
         self._client = self._cluster = None
         self._futures = []
+        return held
+
+    def _close(self, cancel: bool) -> None:
+        client, cluster, futures = self._detach()
         if client is None and cluster is None:
             return
         # SIGTERM again while closing must not cut the close short
