@@ -11,8 +11,11 @@ cycle (waiting there if the worker is behind).  The worker runs the same
 :class:`~twin.sensing.camera_sensor.CameraSensor` code on the same inputs, so every
 measurement is the same to the bit as in the loop (a test compares whole runs).
 
-Two kinds, one protocol (``benchmarks/bench_camera.py`` measures both in the loop; the
-thread was the faster, so ``sensor.render_worker = "auto"`` takes it):
+Two kinds, one protocol (``benchmarks/bench_camera.py`` measures both in the loop).  With
+full frames the thread is the faster (the render, which lets go of the GIL, is most of a
+frame); with a 192 px region of interest a started process is (the frame's Python then
+weighs more against the GIL: 23-32x real time against 14-23x at 10 Hz), but it takes ~1 s
+to start, a run's worth of frames, so ``sensor.render_worker = "auto"`` takes the thread:
 
 ``"process"``
     a fresh interpreter started on this module (not a ``multiprocessing`` child, which
