@@ -48,11 +48,29 @@ def test_a_cluster_closed_behind_its_caller_is_gone_once_waited_for():
     engine.wait_closed()
     assert not engine._CLOSING
     assert not [w for w in workers if w.is_running() and w.status() != psutil.STATUS_ZOMBIE]
-    with Pool(2, close_behind=True) as p:                   # an exception closes at once, as always
-        with pytest.raises(ZeroDivisionError):
-            with p:
-                p.map(_reciprocal, [1, 0])
+    with pytest.raises(ZeroDivisionError):                  # an exception closes at once, as always
+        with Pool(2, close_behind=True) as p:
+            p.map(_reciprocal, [1, 0])
     assert not engine._CLOSING
+    assert signal.getsignal(signal.SIGTERM) is not engine._raise_terminated   # the handler is back
+
+
+def test_a_pool_has_begun_when_it_runs_its_tasks_here():
+    """What waits for a pool to begin (twin compare's figure libraries) must not wait for a
+    cluster a pool of several workers never starts for a single task."""
+    p = Pool(2)
+    with p:
+        assert p.map(_square, [3]) == [9]
+    assert p.started.is_set()
+
+
+def test_twin_compare_leaves_no_worker_behind(tmp_path):
+    me = psutil.Process()
+    assert main(["compare", "default", "--controllers", "encoder-pi,smith", "--set", "run.duration_s=1",
+                 "--set", "run.warmup_s=0.2", "--workers", "2", "--out", str(tmp_path)]) == 0
+    left = [c for c in me.children(recursive=True)
+            if c.is_running() and c.status() != psutil.STATUS_ZOMBIE and "resource_tracker" not in " ".join(c.cmdline())]
+    assert not left and not engine._CLOSING
 
 
 def _reciprocal(x):

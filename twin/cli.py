@@ -121,16 +121,17 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser(argv).parse_args(argv)
         args.command_line = "twin " + shlex.join(argv)        # recorded in the output folders
-        return args.fn(args)
+        try:
+            return args.fn(args)
+        finally:
+            from .analyses.engine import wait_closed  # noqa: PLC0415 - stdlib only; not for --help
+            wait_closed()                               # a local cluster closed behind its command
     except UsageError as exc:
         print(f"twin: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("twin: interrupted", file=sys.stderr)
         return 130
-    finally:
-        if "twin.analyses.engine" in sys.modules:      # a local cluster closed behind its command
-            sys.modules["twin.analyses.engine"].wait_closed()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -41,10 +41,8 @@ it runs).
 from __future__ import annotations
 
 import csv
-import importlib
 import json
 import tempfile
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -410,20 +408,6 @@ def write_setup_scenarios(rows, out: Path, command: str) -> None:
         write_scenario(folder, r.scenario, f"{command}  (set-up {name})")
 
 
-def _preload(modules: list[str], after: threading.Event) -> threading.Thread:
-    """Import ``modules`` on a thread once ``after`` is set (started; join it before using them)."""
-    def load():
-        after.wait(timeout=60.0)
-        for name in modules:
-            try:
-                importlib.import_module(name)
-            except Exception:  # noqa: BLE001 - the import where the module is used says what is wrong
-                return
-    loading = threading.Thread(target=load, name="twin-preload", daemon=True)
-    loading.start()
-    return loading
-
-
 def run_command(args) -> int:
     from ..sim.metrics import json_safe  # noqa: PLC0415
     from ..sim.provenance import command_of, default_output_dir, note_replaced, write_provenance  # noqa: PLC0415
@@ -452,10 +436,9 @@ def run_command(args) -> int:
         pool.connect()                                                 # a wrong address fails before any run
         bar = progress_bar(n_runs, f"{n_runs} runs on {pool.describe(n_runs)}", "run")
         # the figures' and the recording's libraries load while the runs go on elsewhere
-        # (matplotlib and rerun: ~0.6 s a user would otherwise wait for after the last run),
+        # (matplotlib and rerun: ~0.5 s each a user would otherwise wait for after the last run),
         # once the cluster is up (not slowing its start)
-        preload = _preload(["twin.sim.plotting", "twin.analyses.circular.plots"]
-                           + (["twin.sim.recording"] if args.rerun else []), after=pool.started)
+        preload = pool.import_once_begun(["twin.sim.plotting"] + (["twin.sim.recording"] if args.rerun else []))
         rows = compare(s, setups, both_directions=not args.one_direction, pool=pool,
                        table_path=table_path, done=lambda label: bar.update(1))
         bar.close()

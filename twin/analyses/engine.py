@@ -29,6 +29,7 @@ caller's pipes.)  Dask's own worker processes also exit when their parent dies o
 from __future__ import annotations
 
 import contextlib
+import importlib
 import logging
 import os
 import signal
@@ -43,6 +44,8 @@ __all__ = ["Pool", "Terminated", "scheduler_address", "add_engine_arguments", "p
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
 CONNECT_TIMEOUT_S = 10.0
 CLOSE_TIMEOUT_S = 30.0
+#: the longest :meth:`Pool.import_once_begun` waits for the pool to begin before importing anyway
+IMPORT_WAIT_S = 60.0
 
 #: the local cluster's settings.  Its housekeeping costs CPU the cases then lack: idle, with
 #: Dask's defaults, the scheduler and nannies in this process took 0.047 of a core and each
@@ -104,8 +107,10 @@ class Pool:
 
     close_behind : bool
         Leaving the block normally, close the local cluster on a thread while the caller
-        goes on (a command's figures: the close is ~0.5 s of waiting for processes to
-        end); :func:`wait_closed` waits for it (the ``twin`` command does before it returns).
+        goes on (a command's figures: the close is 0.2-0.6 s here, waiting for processes to
+        end); :func:`wait_closed` waits for it (the ``twin`` command does before it returns;
+        Ctrl-C there ends the workers at once).  SIGTERM meanwhile ends this process, and the
+        workers follow through the pipe each one watches.
 
     Use it as a context manager.  Leaving the block on an exception (Ctrl-C, SIGTERM)
     cancels what was still queued and ends the local cluster's workers at once.
@@ -115,7 +120,8 @@ class Pool:
         self.workers = max(1, int(workers))
         self.address = scheduler_address(scheduler)
         self.close_behind = bool(close_behind)
-        #: set once a cluster is there to take tasks (a local one started, a remote one reached)
+        #: set once the pool has begun its tasks: its local cluster started, a remote one
+        #: reached, or running them in this process (it stays set)
         self.started = threading.Event()
         self._client = self._cluster = None
         self._futures = []
@@ -167,10 +173,29 @@ class Pool:
             self._client = Client(self._cluster, set_as_default=False)
         self.started.set()
 
+    def import_once_begun(self, modules: list[str]) -> threading.Thread:
+        """Import ``modules`` on a thread once the pool has begun its tasks (a local cluster
+        started: not slowing its start), so what the caller needs after the tasks loads during
+        them; returns the thread, started (join it before using them).  A failed import is
+        left for the caller's own import to report."""
+        def load():
+            # the limit only keeps a pool that never began (its command failed first) from
+            # holding the thread for good
+            self.started.wait(timeout=IMPORT_WAIT_S)
+            for name in modules:
+                try:
+                    importlib.import_module(name)
+                except Exception:  # noqa: BLE001 - the caller's import says what is wrong
+                    return
+        loading = threading.Thread(target=load, name="twin-import-once-begun", daemon=True)
+        loading.start()
+        return loading
+
     # -- running -------------------------------------------------------------------------
 
     def __enter__(self):
-        if threading.current_thread() is threading.main_thread():
+        # a block inside a block of the same pool keeps the handler from before the outer one
+        if threading.current_thread() is threading.main_thread() and self._old_term is None:
             self._old_term = signal.signal(signal.SIGTERM, _raise_terminated)
         return self
 
@@ -187,8 +212,10 @@ class Pool:
         """
         tasks = list(tasks)
         if not tasks:
+            self.started.set()
             return
         if not self.remote and (self.workers <= 1 or (len(tasks) <= 1 and not more_to_come)):
+            self.started.set()                       # here, now
             i = 0
             while i < len(tasks):                    # the follow-ups join the end of the list
                 value = fn(tasks[i])
@@ -243,9 +270,11 @@ class Pool:
     def __exit__(self, exc_type, exc, tb):
         try:
             if exc_type is None and self.close_behind and self._cluster is not None:
-                closing = threading.Thread(target=_end, args=(*self._detach(), False), name="twin-cluster-close")
+                client, cluster, futures = self._detach()
+                closing = threading.Thread(target=_end, args=(client, cluster, futures, False),
+                                           name="twin-cluster-close")
                 closing.start()
-                _CLOSING.append(closing)
+                _CLOSING.append((closing, _worker_processes(cluster)))
             else:
                 self._close(cancel=exc_type is not None)
         finally:
@@ -271,14 +300,24 @@ class Pool:
         _end(client, cluster, futures, cancel)
 
 
-#: local clusters being closed behind their callers (:attr:`Pool.close_behind`)
-_CLOSING: list[threading.Thread] = []
+#: local clusters being closed behind their callers (:attr:`Pool.close_behind`): the
+#: closing thread and the cluster's worker processes
+_CLOSING: list[tuple[threading.Thread, list]] = []
 
 
 def wait_closed() -> None:
-    """Until every local cluster closed behind its caller has ended."""
-    while _CLOSING:
-        _CLOSING.pop().join()
+    """Until every local cluster closed behind its caller has ended; on Ctrl-C (or SIGTERM
+    turned into one) its worker processes are ended at once, then it is raised on."""
+    try:
+        while _CLOSING:
+            _CLOSING[-1][0].join()
+            _CLOSING.pop()
+    except KeyboardInterrupt:
+        for _, own in _CLOSING:
+            for proc in own:
+                if proc.is_alive():
+                    proc.kill()
+        raise
 
 
 def _end(client, cluster, futures, cancel: bool) -> None:
