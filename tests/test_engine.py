@@ -199,6 +199,10 @@ def _dies_on_2(x):
 
 def test_a_case_that_kills_its_worker_is_reported_and_the_others_kept():
     import dask
+    # distributed's defaults into dask's config first: a set() of a "distributed." key made
+    # before they are there takes the whole "distributed" section away again on its exit,
+    # and a later local cluster in this process then finds no "distributed.comm"
+    import distributed  # noqa: F401
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):    # give up at the first death
         with Pool(2) as p:
             tasks = [2, 0, 1, 3]
