@@ -271,10 +271,11 @@ class Pool:
         try:
             if exc_type is None and self.close_behind and self._cluster is not None:
                 client, cluster, futures = self._detach()
-                closing = threading.Thread(target=_end, args=(client, cluster, futures, False),
+                own = _worker_processes(cluster)
+                closing = threading.Thread(target=_end, args=(client, cluster, futures, False, own),
                                            name="twin-cluster-close")
                 closing.start()
-                _CLOSING.append((closing, _worker_processes(cluster)))
+                _CLOSING.append((closing, own))
             else:
                 self._close(cancel=exc_type is not None)
         finally:
@@ -297,7 +298,7 @@ class Pool:
         # SIGTERM again while closing must not cut the close short
         if self._old_term is not None:
             signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        _end(client, cluster, futures, cancel)
+        _end(client, cluster, futures, cancel, _worker_processes(cluster))
 
 
 #: local clusters being closed behind their callers (:attr:`Pool.close_behind`): the
@@ -320,9 +321,9 @@ def wait_closed() -> None:
         raise
 
 
-def _end(client, cluster, futures, cancel: bool) -> None:
-    """Close a client and its local cluster (cancelling ``futures`` first if ``cancel``)."""
-    own = _worker_processes(cluster)
+def _end(client, cluster, futures, cancel: bool, own: list) -> None:
+    """Close a client and its local cluster (cancelling ``futures`` first if ``cancel``);
+    ``own``: its worker processes, ended by handle if the close fails."""
     # the results are in: a slow or failed close (a loaded machine, a worker being
     # restarted) must not fail the command; our own workers are then ended by handle
     with contextlib.suppress(Exception):

@@ -81,8 +81,8 @@ def vision_loss_summary(rows) -> str | None:
     """After the first blackout starts: each set-up's error before it and its growth after,
     the largest one-cycle step of its feedback correction around the loss, and the drift of
     the machine's tool offset over the same time (None if the scenario has no blackout)."""
-    # the first set-up with vision (an encoder set-up runs without the sensor's faults)
-    r0 = next((r for _, r, _ in rows if r.scenario.sensor.blackouts), None)
+    from ..sim.result import first_with_blackouts  # noqa: PLC0415
+    r0 = first_with_blackouts(r for _, r, _ in rows)
     if r0 is None:
         return None
     t0, t1 = r0.scenario.sensor.blackouts[0]

@@ -21,7 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from .deviation import completed, deviation_path_mm, magnification, moving_axes, outcome, peak_error_m  # noqa: E402
-from .result import RunResult  # noqa: E402
+from .result import RunResult, first_with_blackouts  # noqa: E402
 
 __all__ = ["plt", "save_figure", "Drawn", "path_panel", "error_panel", "comparison_error_panels", "plot_run"]
 
@@ -169,8 +169,8 @@ def comparison_error_panels(fig, spec_ok, spec_bad, runs: list[Drawn], scenario_
     warmup = runs[0].result.scenario.run.warmup_s
     good = [d for d in runs if d.ok]
     bad = [d for d in runs if not d.ok]
-    # the blackouts of the set-ups with vision (an encoder set-up runs without the sensor's faults)
-    lost = next((d.result.scenario.sensor.blackouts for d in runs if d.result.scenario.sensor.blackouts), ())
+    with_lost = first_with_blackouts(d.result for d in runs)
+    lost = with_lost.scenario.sensor.blackouts if with_lost is not None else ()
     error_panel(fig.add_subplot(spec_ok), _run_curves(good), f"planar error of the true tool point: {scenario_name}",
                 warmup, legend_cols=2 if len(good) > 3 else 1, lost=lost)
     if bad and spec_bad is not None:

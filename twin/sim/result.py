@@ -8,7 +8,7 @@ import numpy as np
 
 from ..scenario import Scenario
 
-__all__ = ["RunResult", "VIOLATION_STRIDE"]
+__all__ = ["RunResult", "VIOLATION_STRIDE", "first_with_blackouts"]
 
 # The coupling violation is a statistic of the physics, not a signal the loop uses:
 # sampling it every 10th cycle keeps its RMS honest at a tenth of the cost.
@@ -51,3 +51,9 @@ class RunResult:
     def planar_error_um(self) -> np.ndarray:
         """|reference - true| at every cycle, um (what ``rms_planar_error_um`` summarises)."""
         return np.linalg.norm(self.reference_m - self.true_m, axis=1) * 1e6
+
+
+def first_with_blackouts(results) -> RunResult | None:
+    """The first of ``results`` whose vision had blackouts (a set-up on the encoders runs
+    without the sensor's faults, so a comparison's first row may have none); None if none did."""
+    return next((r for r in results if r.scenario.sensor.blackouts), None)
