@@ -197,3 +197,47 @@ def test_camera_run_with_offset_and_star():
     assert v["angle_frames"] > 40 and v["rms_angle_error_urad"] < 20.0
     assert np.all(np.isfinite(r.measurements[:, 7]))
     assert r.measurements.shape[1] == 9
+
+
+def test_yaw_on_the_maps_knots_learns_a_bow_the_line_cannot():
+    """The fusion's yaw is the map's kind of table: a yaw bow along the path is learned to
+    about a microradian, where the linear model (a table's) leaves the bow's curvature."""
+    from twin.control.error_map import knots_over
+    knots = (knots_over(-0.02, 0.02, 0.0025), knots_over(-0.03, 0.01, 0.0025))
+    truth = lambda q: 4e-4 * q[0] + 3e-5 * (q[0] / 0.02) ** 2           # noqa: E731
+    circle = lambda a: (0.02 * np.cos(a), -0.01 + 0.02 * np.sin(a))      # noqa: E731
+    rng = np.random.default_rng(3)
+    mapped, line = YawModel(9e-6, knots=knots), YawModel(9e-6)
+    for a in rng.uniform(0.0, 2 * np.pi, 600):
+        theta = truth(circle(a)) + rng.normal(0.0, 9e-6)
+        mapped.update(circle(a), theta)
+        line.update(circle(a), theta)
+    path = [circle(a) for a in np.linspace(0.0, 2 * np.pi, 60)]
+    err = {name: np.sqrt(np.mean([(m.predict(q) - truth(q)) ** 2 for q in path])) * 1e6
+           for name, m in (("map", mapped), ("line", line))}
+    assert err["map"] < 1.5 < 5.0 < err["line"]
+    seeded = YawModel(9e-6, knots=knots)
+    seeded.condition([(x, 0.0) for x in knots[0].positions_m] + [(0.0, y) for y in knots[1].positions_m],
+                     [4e-4 * x for x in knots[0].positions_m] + [0.0] * knots[1].count, 1e-6)
+    seeded.update((0.0, 0.0), 1.0)                  # a wild rotation: gated out only after 10 frames,
+    seeded.reset()                                   # and a reset returns to the table, not to nothing
+    assert seeded.predict((0.01, 0.0)) == pytest.approx(4e-6, abs=0.2e-6)
+
+
+def test_fusion_learns_the_yaw_in_its_map():
+    """Emulated, the as-built circle with a yaw and a bow and the tool 50 mm from the camera:
+    the fusion's map learns the yaw per position from the frames' rotations (metrics.json's
+    fusion.yaw_map, against the true yaw at the frames) and its tool estimate takes it in:
+    measured beats ignored by the yaw's part of the error."""
+    import twin
+    common = {"run": {"duration_s": 24.0, "warmup_s": 12.0}, "controller": {"kind": "fusion"},
+              "machine": {"yaw_urad": [40.0, 25.0], "yaw_bow_urad": [30.0, 0.0], "tool_offset_mm": [40.0, 30.0, 0.0]},
+              "sensor": {"kind": "emulated", "target": "star", "roi_px": 0}}
+    measured = twin.run("as-built", **common).metrics
+    ignored = twin.run("as-built", **{**common, "controller": {"kind": "fusion", "rotation": "ignore"}}).metrics
+    yaw = measured["fusion"]["yaw_map"]
+    assert yaw["rotations_used"] > 200 and yaw["frames_compared"] > 100
+    # along the path the yaw spreads ~5 urad (the frames: 9 urad each): learned to under 1.5
+    assert yaw["learned_rms_error_urad"] < min(1.5, 0.3 * yaw["true_spread_urad"])
+    assert "yaw_map" not in ignored["fusion"]
+    assert measured["rms_planar_error_um"] < 0.6 * ignored["rms_planar_error_um"]      # 0.17 against 0.33

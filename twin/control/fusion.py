@@ -29,6 +29,14 @@ that axis's map (the carriage may have slid on in its play).
 **Pass to pass** (``pass_learning``, :mod:`~twin.control.pass_learning`): on a repeated path
 a set-point correction per point of the pass, learned from each finished pass's error.
 
+**The tool point from the camera's pose** (:meth:`FusionController.turn_tool`): with a tool
+``d`` away from the camera and a target that shows the rotation, the map learns the camera's
+yaw per position beside the offset (a :class:`~twin.control.tool_pose.YawModel` on the map's
+knots, from each frame's rotation and the encoders at its capture) and the estimate is the
+tool's: ``y_hat + (R(theta(q)) - I) d``.  The map itself keeps learning what the frames say
+of the camera (their position at the nominal offset): the yaw is the one part of the tool's
+error that only the rotation shows.
+
 With ``learn_from_vision = False`` and a prior from a compensation table it is the encoder
 path with a CNC's pitch, cross and backlash compensation applied
 (``controller.compensation``): the same mechanism, measured once instead of live.
@@ -149,7 +157,21 @@ class FusionController:
                                     self.learn, life)
         self.filters = self.learning.filters
         self.robust = robust
+        self.yaw = None
+        self.tool_offset_m = (0.0, 0.0)
+        self._yaw_tables = None
         self.reset(np.zeros(2))
+
+    def turn_tool(self, offset_m, yaw) -> None:
+        """Estimate the tool point ``offset_m`` (m, from the optical centre) from the camera's
+        pose: ``yaw`` (a :class:`~twin.control.tool_pose.YawModel` on this map's knots, maybe
+        seeded by a table) is learned from the frames' rotations while the map learns."""
+        if yaw.knots is None or any(a != b for a, b in zip(yaw.knots, self._knots)):
+            raise ValueError("the fusion's yaw must be a YawModel on the map's own knots")
+        self.yaw = yaw
+        self.tool_offset_m = (float(offset_m[0]), float(offset_m[1]))
+        yaw.reset()
+        self._cache_yaw()
 
     # -- the controller interface ------------------------------------------------------
 
@@ -162,6 +184,9 @@ class FusionController:
         self._pass_settled = True
         self._tables_from_state()
         self.reversal.reset()
+        if self.yaw is not None:
+            self.yaw.reset()
+            self._cache_yaw()
 
     def update(self, k: int, released: list, encoder_m=None) -> tuple[list[float], list[float]]:
         """(voltage, feedback estimate) for cycle k, per axis (V, m), as new lists of floats."""
@@ -184,6 +209,8 @@ class FusionController:
             history.d[k] = d
             history.w[k] = (wide, d_wide)
         trusted = self._trusted
+        if released and self.yaw is not None and self.learn:
+            self._learn_yaw(released)
         if released and (self.learn or self.pass_learning is not None):
             if self.learning.measure(released):
                 self._tables_from_state()
@@ -217,6 +244,26 @@ class FusionController:
             reversal.record(k, [r[0] - mapped[0] + 0.5 * b[0] * d[0], r[1] - mapped[1] + 0.5 * b[1] * d[1]],
                             trusted)
         return u, y_hat
+
+    def _learn_yaw(self, released) -> None:
+        """The frames' rotations, each at the encoders of its capture, into the yaw; held while
+        the vision is at fault (as the map is)."""
+        if self.robust.fault:
+            return
+        changed = False
+        history = self.history.q
+        for m in released:
+            c = int(m.capture_cycle)
+            if m.valid and math.isfinite(m.theta_rad) and 0 <= c < self._n_hist and history[c] is not None:
+                changed |= self.yaw.update(history[c], m.theta_rad)
+        if changed:
+            self._cache_yaw()
+
+    def _cache_yaw(self) -> None:
+        yaw = self.yaw
+        tx, ty = yaw.tables()
+        rises = [[t[m + 1] - t[m] for m in range(len(t) - 1)] for t in (tx, ty)]
+        self._yaw_tables = (float(yaw.mean[0]), tx, rises[0], ty, rises[1])
 
     def _stop_or_restart(self, events) -> None:
         integral = self.pi.integral
@@ -325,6 +372,15 @@ class FusionController:
         mx, own_x, cross_x = self._mapped_axis(tables_x, x, at_x, at_y, k, hx, hy)
         my, own_y, cross_y = self._mapped_axis(tables_y, y, at_y, at_x, k, hy, hx)
         self._slopes = (own_x, cross_x, own_y, cross_y)
+        if self._yaw_tables is not None:
+            # the tool turned about the camera by the yaw where the carriages are: (R - I) d
+            a, tx, rx, ty, ry = self._yaw_tables
+            (i, w), (j, v) = at_x, at_y
+            theta = a + tx[i] + w * rx[i] + ty[j] + v * ry[j]
+            dx, dy = self.tool_offset_m
+            c, s = math.cos(theta) - 1.0, math.sin(theta)
+            mx += dx * c - dy * s
+            my += dx * s + dy * c
         return [mx, my]
 
     def _mapped_axis(self, tables: tuple, q: float, own: tuple[int, float], other: tuple[int, float], k: int,
@@ -415,4 +471,14 @@ class FusionController:
                                     for h in range(self._harmonics)] for i, a in enumerate("xy")}
         if self.pass_learning is not None:
             out["pass_learning"] = list(self.pass_learning.history)
+        if self.yaw is not None:
+            bx, by = self.yaw.slopes_rad_per_m
+            tx, ty = self.yaw.tables()
+            # the yaw where the tool is at home (encoder zero), its tables on the map's knots
+            out["yaw_map"] = {"rotations_used": self.yaw.used, "rotations_rejected": self.yaw.rejected,
+                              "at_tool_home_urad": float(self.yaw.mean[0]) * 1e6,
+                              "curvature_chosen": self.yaw.curvatures[self.yaw.best],
+                              "slope_urad_per_100mm": {"x": bx * 1e5, "y": by * 1e5},
+                              "knots": {a: k.to_dict() for a, k in zip("xy", self._knots)},
+                              "table_urad": {"x": [v * 1e6 for v in tx], "y": [v * 1e6 for v in ty]}}
         return out

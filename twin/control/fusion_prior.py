@@ -30,7 +30,7 @@ import numpy as np
 
 from .error_map import ErrorMap
 
-__all__ = ["FusionPrior", "TABLE_SIGMA"]
+__all__ = ["FusionPrior", "TABLE_SIGMA", "smooth_table_covariance"]
 
 #: 1-sigma a measured table is trusted to, per kind of parameter (m; the scale dimensionless):
 #: its knots to a few tenths of a micrometre (one pass of 10 Hz vision, ~0.3 um a frame, 20-50
@@ -86,7 +86,7 @@ class FusionPrior:
             p[error_map.SCALE, error_map.SCALE] = scale_sigma ** 2
             p[error_map.lost_motion_index, error_map.lost_motion_index] = lost_motion_sigma_m ** 2
             for sl, knots in zip(error_map.slices(axis), (error_map.knots[axis], error_map.knots[1 - axis])):
-                p[sl, sl] = (_smooth_table_covariance(knots, slope_sigma, curvature_sigma_per_m)
+                p[sl, sl] = (smooth_table_covariance(knots, slope_sigma, curvature_sigma_per_m)
                              + knot_sigma_m ** 2 * np.eye(knots.count - 1))
             c = error_map.cyclic_slice
             p[c, c] = np.diag((cyclic_sigma_m / harmonic) ** 2)
@@ -145,7 +145,7 @@ class FusionPrior:
         return out
 
 
-def _smooth_table_covariance(knots, slope_sigma: float, curvature_sigma_per_m: float) -> np.ndarray:
+def smooth_table_covariance(knots, slope_sigma: float, curvature_sigma_per_m: float) -> np.ndarray:
     """Covariance of a table (home knot left out) that is zero at home, with a slope at home
     ~ N(0, slope_sigma^2) shared by both sides, and on each side a slope that random-walks by
     N(0, curvature_sigma^2 h) per knot spacing h: the table integrates the slope."""

@@ -279,9 +279,14 @@ def open_loop_parts(s: Scenario, releases: bool | None = None) -> Parts:
     return Parts(plant, build_sensor(s, trajectory, plant, releases), None, trajectory, reference)
 
 
-def with_tool_pose(s: Scenario, controller):
-    """The controller, wrapped in :class:`~twin.control.tool_pose.ToolPoseCorrection` where
-    ``controller.rotation`` asks for (or ``auto`` finds) a rotation to turn the tool offset by."""
+def with_tool_pose(s: Scenario, controller, reference: np.ndarray):
+    """The controller with its tool point from the camera's pose, where ``controller.rotation``
+    asks for (or ``auto`` finds) a rotation to turn the tool offset by: the fusion (and the
+    encoder path with a table, the same controller) learns the yaw in its map
+    (:meth:`~twin.control.fusion.FusionController.turn_tool`, a table's yaw its prior where it
+    measured); any other controller is wrapped in
+    :class:`~twin.control.tool_pose.ToolPoseCorrection`, which corrects the measurements with
+    a yaw of the same kind, on the knots the fusion's map would have over this reference."""
     from ..sensing.display import ROTATION_TARGETS  # noqa: PLC0415
     offset = np.asarray(s.machine.tool_offset_mm, dtype=float) * 1e-3
     rotation = s.controller.rotation
@@ -289,16 +294,34 @@ def with_tool_pose(s: Scenario, controller):
         return controller
     vision = s.sensor.kind != "encoder" and s.sensor.target in ROTATION_TARGETS
     table = load_compensation(s.controller.compensation) if s.controller.compensation else None
-    table_yaw = table.yaw_rad if table is not None and table.yaw is not None and not vision else None
-    if not vision and table_yaw is None:
+    table_yaw = table.yaw_rad if table is not None and table.yaw is not None else None
+    fusion = hasattr(controller, "turn_tool")
+    learns = vision and (not fusion or controller.learn)
+    if not learns and table_yaw is None:
         if rotation == "measured":
             raise UsageError("controller.rotation = 'measured' needs a rotation: sensor.target = 'star' (a camera "
                              "or emulated sensor), or a compensation table measured with one")
         return controller
     from ..control.tool_pose import ToolPoseCorrection, YawModel  # noqa: PLC0415
     from ..sensing.sensors import camera_angle_accuracy_urad  # noqa: PLC0415
-    yaw = YawModel(camera_angle_accuracy_urad() * 1e-6) if vision else None
-    return ToolPoseCorrection(controller, offset, yaw, table_yaw)
+    sigma = camera_angle_accuracy_urad() * 1e-6
+    if fusion:
+        yaw = YawModel(sigma, knots=controller.map.knots)
+        if table_yaw is not None:
+            # the table's yaw as measurements of the map's yaw at its knots where it measured
+            # (its offset and slopes from the pass's frames: ~1 urad at a knot)
+            # (along a line of each axis's knots through the middle of where it measured)
+            (x0, x1), (y0, y1) = table.measured_m
+            kx, ky = controller.map.knots
+            xs = [x for x in kx.positions_m if x0 - 1e-9 <= x <= x1 + 1e-9]
+            ys = [y for y in ky.positions_m if y0 - 1e-9 <= y <= y1 + 1e-9]
+            at = [(x, 0.5 * (y0 + y1)) for x in xs] + [(0.5 * (x0 + x1), y) for y in ys] if xs and ys else []
+            if at:
+                yaw.condition(at, [table_yaw(q) for q in at], 1e-6)
+        controller.turn_tool(offset, yaw)
+        return controller
+    yaw = YawModel(sigma, knots=fusion_knots(reference, s.controller.map_spacing_mm * 1e-3)) if vision else None
+    return ToolPoseCorrection(controller, offset, yaw, None if vision else table_yaw)
 
 
 def assemble(s: Scenario) -> Parts:
@@ -317,7 +340,7 @@ def assemble(s: Scenario) -> Parts:
         return parts
     if s.controller.kind == "fusion" or s.controller.compensation:
         controller, model = build_fusion(s, reference, trajectory)
-        return Parts(plant, sensor, with_tool_pose(s, controller), trajectory, reference, model)
+        return Parts(plant, sensor, with_tool_pose(s, controller, reference), trajectory, reference, model)
     estimator, model = build_estimator(s, reference)
     # one gain per axis: the scenario's Kc, times each axis' scale (a servo mismatch)
     kc = [s.controller.kc * 1e3 * g for g in s.controller.axis_gain_scale]
@@ -332,4 +355,4 @@ def assemble(s: Scenario) -> Parts:
         if s.controller.friction_feedforward:
             friction = getattr(drive, "coulomb_v", 0.0)
     controller = FeedbackController(pi, estimator, reference, s.control_period_s, ff, friction)
-    return Parts(plant, sensor, with_tool_pose(s, controller), trajectory, reference, model)
+    return Parts(plant, sensor, with_tool_pose(s, controller, reference), trajectory, reference, model)

@@ -201,6 +201,8 @@ def compute_metrics(r: RunResult) -> dict:
         m["vision"] = _vision(r, int(round(r.stop_time_s / dt)) + 1 if stopped else r.n)
     if "learns_from_vision" in r.estimator_stats:
         m["fusion"] = dict(r.estimator_stats)
+        if "yaw_map" in m["fusion"] and r.measurements.size:
+            m["fusion"]["yaw_map"] = {**m["fusion"]["yaw_map"], **_learned_yaw(r, m["fusion"]["yaw_map"])}
     # vision the controller refused for seconds: never a silent figure (a predictor is stopped,
     # the fusion falls back to its encoders and says so here)
     m["vision_faults"] = 0 if s.controller.kind == "python" else int(r.estimator_stats.get("vision_faults", 0) or 0)
@@ -270,6 +272,27 @@ def _vision(r: RunResult, polled: int) -> dict:
         "interval_cycles": s.interval,
         "innovation_gate_um": s.controller.innovation_gate_um,
     }
+
+
+def _learned_yaw(r: RunResult, yaw_map: dict) -> dict:
+    """The yaw the fusion's map learned (its tables at the end), at each frame's capture
+    encoders from the warm-up on, against the true yaw there (urad): what the tool point's
+    correction rests on.  Null without true rotations."""
+    from ..control.error_map import Knots  # noqa: PLC0415
+    log = r.measurements
+    dt = r.scenario.control_period_s
+    caps = log[:, 0].astype(int) if log.shape[1] > 8 else np.zeros(0, int)
+    keep = (caps >= 0) & (caps < r.n) & (caps * dt >= r.scenario.run.warmup_s) & np.isfinite(
+        log[:, 8] if log.shape[1] > 8 else np.zeros(len(log)))
+    if not np.any(keep):
+        return {"learned_rms_error_urad": None, "true_rms_urad": None, "frames_compared": 0}
+    q = r.encoder_m[caps[keep]]
+    kx, ky = (Knots.from_dict(yaw_map["knots"][a]) for a in "xy")
+    learned = (yaw_map["at_tool_home_urad"] + kx.interpolate(yaw_map["table_urad"]["x"], q[:, 0])
+               + ky.interpolate(yaw_map["table_urad"]["y"], q[:, 1]))
+    true = log[keep, 8] * 1e6
+    return {"learned_rms_error_urad": _rms(learned - true), "true_rms_urad": _rms(true),
+            "true_spread_urad": float(np.std(true)), "frames_compared": int(keep.sum())}
 
 
 def _angle_errors(rows: np.ndarray) -> dict:
