@@ -85,16 +85,23 @@ def plot_compare(rows, path: Path) -> float:
     factor = magnification((d.result, d.metrics) for d in runs)
     circle = rows[0][1].scenario.trajectory.kind == "circle"
     bad = any(not d.ok for d in runs)
-    fig = plt.figure(figsize=(14, 7), layout="constrained")
+    fig = plt.figure(figsize=(14, 8 if circle else 7), layout="constrained")
     if circle:             # the layout engine leaves a polar axes' title no room of its own
-        fig.get_layout_engine().set(rect=(0.0, 0.0, 1.0, 0.95))
-    grid = fig.add_gridspec(2 if bad else 1, 2, width_ratios=[1, 1.35], height_ratios=[3, 1] if bad else [1])
-    ax_path = fig.add_subplot(grid[:, 0], projection="polar" if circle else None)
+        fig.get_layout_engine().set(rect=(0.0, 0.0, 1.0, 0.96))
+    rows_ = 2 if bad or circle else 1
+    grid = fig.add_gridspec(rows_, 2, width_ratios=[1, 1.35], height_ratios=[3, 1] if rows_ == 2 else [1])
     if circle:
+        # the legend in a row of its own below the rings: inside, the ring scale's hole is too
+        # small for nine set-ups' G figures
+        ax_path = fig.add_subplot(grid[0, 0], projection="polar")
         _radial_panel(ax_path, rows)
-        ax_path.legend(fontsize=6, loc="center", framealpha=0.9)      # in the ring scale's hole
+        ax_key = fig.add_subplot(grid[1, 0])
+        ax_key.axis("off")
+        ax_key.legend(*ax_path.get_legend_handles_labels(), fontsize=7, loc="center", ncol=2, frameon=False)
     else:
+        ax_path = fig.add_subplot(grid[:, 0])
         path_panel(ax_path, runs, factor)
-    comparison_error_panels(fig, grid[0, 1], grid[1, 1] if bad else None, runs, rows[0][1].scenario.name)
+    comparison_error_panels(fig, grid[0, 1] if bad else grid[:, 1], grid[1, 1] if bad else None, runs,
+                            rows[0][1].scenario.name)
     save_figure(fig, path, dpi=120)
     return factor
