@@ -100,21 +100,26 @@ def test_covariance_of_a_known_jacobian(rng):
     assert s == pytest.approx(np.sqrt(ev.noise @ ev.noise / dof))
 
 
-def test_prototype_carries_the_recorded_calibration():
-    """scenarios/prototype.toml holds the values `twin calibrate-twin` fitted at 20 s per cell
-    (docs/prototype-calibration.json); an [x, y] key holds the one value on both axes.  The record
-    says what it was trained on: issue 16's Tables 5-1, 5-2 and 6-3 until the rule's calibration
-    (25 distinct cells, nothing held fixed) replaces it (docs/prototype.md)."""
+def test_prototype_carries_the_rules_calibration():
+    """scenarios/prototype.toml holds the values `twin calibrate-twin --chord` fitted under the
+    rule (docs/prototype-calibration-rule.json: 25 distinct plain-Smith ZOH cells of all nine
+    tables, nothing held fixed, its cross-validation beside it); an [x, y] key holds the one
+    value on both axes; the file's header names that record.  Issue 16's record
+    (docs/prototype-calibration.json, Tables 5-1, 5-2 and 6-3) stays as history and is not what
+    the file holds."""
     s = prototype()
-    rec = json.loads((ROOT / "docs" / "prototype-calibration.json").read_text())
+    rec = json.loads((ROOT / "docs" / "prototype-calibration-rule.json").read_text())
+    assert rec["training_cells"] == 25 and rec["fixed"] == {} and len(rec["cross_validation"]["folds"]) == 9
     for name, p in rec["parameters"].items():
         value = getattr(getattr(s, p["section"]), name)
         for v in (value if isinstance(value, list) else [value]):
-            assert v == pytest.approx(p["value"], rel=2e-3), name
-    if "training_cells" in rec:
-        assert rec["training_cells"] == 25 and rec["fixed"] == {} and "cross_validation" in rec
-    else:
-        assert rec["training_tables"] == ["5-1", "5-2", "6-3"]
+            assert v == pytest.approx(p["value"], rel=2e-3, abs=1e-9), name
+    header = (ROOT / "scenarios" / "prototype.toml").read_text()
+    assert "docs/prototype-calibration-rule.json" in header
+    old = json.loads((ROOT / "docs" / "prototype-calibration.json").read_text())
+    assert old["training_tables"] == ["5-1", "5-2", "6-3"]
+    gain = old["parameters"]["axis_gain_scale"]["value"], s.controller.axis_gain_scale[0]
+    assert gain[0] != pytest.approx(gain[1], rel=1e-4)      # the file no longer holds issue 16's fit
     assert s.controller.ti_s == 3.0                  # LabVIEW's minutes: 0.05 min
 
 

@@ -7,7 +7,7 @@ import csv
 import pytest
 
 from twin.errors import UsageError
-from twin.analyses.reproduce.cases import Case
+from twin.analyses.reproduce.cases import Case, prototype
 from twin.analyses.reproduce import (CORRECTOR_GAIN_V_PER_MM, SIM_TABLES, check_trends, cli_main, format_table,
                             method_overrides, published_rows, reproduce, run_case)
 
@@ -225,14 +225,15 @@ def test_the_integral_time_in_labviews_minutes_is_what_lets_extrapolation_beat_z
     """Table 6-3 at 0 | 50 (6 s per run): with the prototype's Ti = 3 s (the text's 0.05 in
     LabVIEW's minutes) ZOH sits above the continuous case and FOH below ZOH, TOH about at it, as
     on the hardware (14.2, 20.2, 16.2, 15.6 um); the same prototype with Ti = 0.05 s has no
-    continuous floor and a TOH over twice its ZOH: the integral action feeds the extrapolation."""
+    continuous floor (about 5 um) and every cell with an interval far above Ti = 3 s's ZOH: the
+    integral action feeds the held or extrapolated samples back (at 20 s ZOH at 0 | 50 is 134 um)."""
     def cells(overrides=()):
         return [run_case(Case(0, i, m, 6.0, "recording", None, "hw", False, overrides))["rms_um"]
                 for i, m in ((0, "zoh"), (50, "zoh"), (50, "foh"), (50, "toh"))]
-    cont, zoh, foh, toh = cells()
-    assert cont < zoh and foh < zoh and toh < 1.1 * zoh, (cont, zoh, foh, toh)
+    cont, zoh3, foh, toh = cells()
+    assert cont < zoh3 and foh < zoh3 and toh < 1.1 * zoh3, (cont, zoh3, foh, toh)
     cont, zoh, foh, toh = cells((("controller", (("ti_s", 0.05),)),))
-    assert cont < 5.0 and toh > 2 * zoh, (cont, zoh, foh, toh)
+    assert cont < 6.0 and zoh > 1.5 * zoh3 and min(foh, toh) > zoh3, (cont, zoh, foh, toh, zoh3)
 
 
 # -- the seeds' scatter (issue 16: an ordering closer than the runs can tell) ------------------
@@ -249,9 +250,11 @@ def test_a_cell_with_a_stopped_seed_has_no_figure():
 
 
 def test_seeds_give_each_hardware_cell_its_spread(tmp_path):
-    """Table 5-1 over two seeds, briefly: each cell a mean with a spread, in the CSV too; the
-    vision noise's realisation moves the undelayed cell (stick-slip) by more than nothing."""
-    res = reproduce(["5-1"], out_dir=tmp_path, workers=1, duration_s=3.0, progress=False, source="hw", seeds=2)
+    """Table 5-1 over two seeds, briefly, with a vision noise (the rule's fit has none): each cell
+    a mean with a spread, in the CSV too; the noise's realisation moves a cell by more than
+    nothing."""
+    res = reproduce(["5-1"], out_dir=tmp_path, workers=1, duration_s=3.0, progress=False, source="hw", seeds=2,
+                    overrides={"sensor": {"noise_um": 2.5}})
     assert {r["seeds"] for r in res.rows} == {2} and res.settings["seeds"] == 2
     assert all(r["ours_sd_um"] >= 0 for r in res.rows)
     assert any(r["ours_sd_um"] > 0 for r in res.rows)
@@ -261,6 +264,15 @@ def test_seeds_give_each_hardware_cell_its_spread(tmp_path):
     assert "mean of 2 seeds" in (tmp_path / "report.txt").read_text()
     with pytest.raises(UsageError, match="--seeds"):
         reproduce(["5-1"], out_dir=None, source="hw", seeds=0)
+
+
+def test_the_prototypes_runs_do_not_depend_on_the_seed():
+    """At the rule's fit (no vision noise, no breakaway) a run is the same whatever run.seed:
+    `--seeds N` repeats one run, and an ordering's sigma is the hardware's scatter alone."""
+    s = prototype()
+    assert s.sensor.noise_um == 0.0 and s.machine.stiction_ratio == 1.0
+    a, b = (run_case(Case(100, 50, "foh", 3.0, "recording", None, "hw", seed=k))["rms_um"] for k in (0, 1))
+    assert a == b and a > 0
 
 
 def test_the_prototype_holds_the_rise_with_delay_and_interval_beyond_its_scatter():

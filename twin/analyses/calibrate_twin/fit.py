@@ -37,7 +37,7 @@ __all__ = ["Evaluator", "FitResult", "fit", "chord_fit", "forward_jacobian", "ce
 #: training rms ln-error of 0.385 at 20 s against 0.284 at 6 s, the third-order extrapolation
 #: at 0 ms | 50 rising from 25 to 54 um (a residual loop that grows slowly is only seen over
 #: several periods), so the prototype's values are searched at 20 s
-#: (docs/prototype-calibration.json).  ``--max-nfev 0`` checks given values without a search.
+#: (docs/prototype-calibration-rule.json).  ``--max-nfev 0`` checks given values without a search.
 FIT_DURATION_S = 20.0
 
 
