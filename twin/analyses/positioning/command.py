@@ -30,16 +30,37 @@ DEFAULT_SETUPS = ("encoder-pi",)
 
 
 def plans_from_args(s, args) -> dict:
-    """``{axis: PositioningPlan}`` of the axes asked for."""
+    """``{axis: PositioningPlan}`` of the axes asked for.
+
+    The program commands the tool point; the span is the carriages' travel about home, the
+    tool ``machine.tool_offset_mm`` beyond it.  The reference (the tool point) must stay within
+    the table's +-50 mm about the display centre as well (:data:`twin.trajectories.TRAVEL_LIMIT_MM`),
+    so with a tool offset the default span is cut to what both allow.
+    """
+    from ...trajectories import TRAVEL_LIMIT_MM  # noqa: PLC0415
     axes = {"x": "x", "y": "y", "xy": "xy", "x,y": "xy", "both": "xy"}.get(args.axis.lower())
     if axes is None:
         raise UsageError(f"--axis {args.axis!r}: x, y or xy (both)")
-    span = parse_span(args.span_mm)
-    if max(abs(span[0]), abs(span[1])) + args.overrun_mm > 0.5 * s.machine.travel_mm:
-        raise UsageError(f"--span-mm {span[0]:g}:{span[1]:g} with the {args.overrun_mm:g} mm overrun leaves the "
-                         f"+-{0.5 * s.machine.travel_mm:g} mm travel: make the span smaller")
-    return {a: PositioningPlan(a, span, args.targets, args.runs, args.feed_mm_min, args.dwell_s, args.settle_s,
-                               args.overrun_mm, s.run.seed) for a in axes}
+    home = tuple(float(v) for v in s.machine.tool_offset_mm[:2])
+    half = 0.5 * s.machine.travel_mm
+    plans = {}
+    for a in axes:
+        d = home["xy".index(a)]
+        span = parse_span(args.span_mm)
+        if args.span_mm is None and d:
+            room = TRAVEL_LIMIT_MM - args.overrun_mm
+            span = (max(span[0], -room - d), min(span[1], room - d))
+        if max(abs(span[0]), abs(span[1])) + args.overrun_mm > half:
+            raise UsageError(f"--span-mm {span[0]:g}:{span[1]:g} with the {args.overrun_mm:g} mm overrun leaves the "
+                             f"+-{half:g} mm travel: make the span smaller")
+        reach = max(abs(span[0] + d), abs(span[1] + d)) + args.overrun_mm
+        if reach > TRAVEL_LIMIT_MM:
+            raise UsageError(f"--span-mm {span[0]:g}:{span[1]:g}: the tool point, {d:g} mm beyond the {a} carriage "
+                             f"(machine.tool_offset_mm), reaches {reach:g} mm with the overrun, beyond the table's "
+                             f"+-{TRAVEL_LIMIT_MM:g} mm: make the span smaller or shift it by the offset")
+        plans[a] = PositioningPlan(a, span, args.targets, args.runs, args.feed_mm_min, args.dwell_s, args.settle_s,
+                                   args.overrun_mm, s.run.seed, home)
+    return plans
 
 
 def add_arguments(q, scenario_args) -> None:
@@ -47,7 +68,9 @@ def add_arguments(q, scenario_args) -> None:
     q.add_argument("--axis", default="xy", help="x, y or xy (both, the default: a compensation needs both)")
     q.add_argument("--targets", type=int, default=11, help="target positions per axis (default 11; ISO: >= 5)")
     q.add_argument("--runs", type=int, default=5, help="bidirectional runs (default 5, as the standard)")
-    q.add_argument("--span-mm", default=None, metavar="A:B", help="measurement travel, e.g. --span-mm=-40:40 (with \"=\" when A is negative; default -45:45)")
+    q.add_argument("--span-mm", default=None, metavar="A:B", help="measurement travel of the carriages about home, e.g. --span-mm=-40:40 (with \"=\" when A is negative; "
+                        "default -45:45, cut so that a tool machine.tool_offset_mm beyond stays on the table; the "
+                        "targets are the tool point's)")
     q.add_argument("--feed-mm-min", type=float, default=600.0, help="feed between targets (default 600)")
     q.add_argument("--dwell-s", type=float, default=1.2, help="rest at each target (default 1.2 s)")
     q.add_argument("--settle-s", type=float, default=0.5, help="part of the dwell before reading (default 0.5 s)")

@@ -76,7 +76,7 @@ class PositioningPlan:
     Parameters
     ----------
     axis : str
-        ``"x"`` or ``"y"``; the other axis stays at home (0).
+        ``"x"`` or ``"y"``; the other axis stays at home (``home_mm``).
     span_mm : (float, float)
         The measurement travel [A, B].
     targets : int
@@ -93,6 +93,11 @@ class PositioningPlan:
         How far beyond the end targets the axis goes before it turns round.
     seed : int
         Draws the targets' offsets.
+    home_mm : (float, float)
+        The tool point with both carriages at home: ``machine.tool_offset_mm``'s ``[dx, dy]``
+        (the program commands the tool point; the carriages sit at it less the offset).  The
+        span is the carriages' travel about home, the targets and the other axis's position
+        are the tool point's: ``home + P``.  Zero (the default) without a tool offset.
     """
 
     axis: str
@@ -104,6 +109,7 @@ class PositioningPlan:
     settle_s: float = 0.5
     overrun_mm: float = 2.0
     seed: int = 0
+    home_mm: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self):
         if self.axis not in ("x", "y"):
@@ -133,13 +139,19 @@ class PositioningPlan:
         rng = np.random.default_rng([int(self.seed), 230_2, self.index])
         offsets = rng.uniform(-OFFSET_SHARE, OFFSET_SHARE, self.targets) * p
         offsets[[0, -1]] = 0.0
-        return np.round(a + p * np.arange(self.targets) + offsets, 3)
+        return np.round(self.home_mm[self.index] + a + p * np.arange(self.targets) + offsets, 3)
+
+    @property
+    def other_mm(self) -> float:
+        """Where the other axis stays (the tool point's coordinate with its carriage at home)."""
+        return float(self.home_mm[1 - self.index])
 
     @property
     def extent_mm(self) -> tuple[float, float]:
-        """Where the axis goes: the span and the overrun beyond it."""
+        """Where the axis goes (the tool point): the span and the overrun beyond it."""
         a, b = self.span_mm
-        return a - self.overrun_mm, b + self.overrun_mm
+        h = self.home_mm[self.index]
+        return h + a - self.overrun_mm, h + b + self.overrun_mm
 
     def approaches(self) -> list[Approach]:
         """Every reading in the order the cycle makes them."""
@@ -160,7 +172,7 @@ class PositioningPlan:
                  f"{self.runs} bidirectional runs)",
                  f"(dwell {self.dwell_s:g} s at each target, overrun {self.overrun_mm:g} mm, feed "
                  f"{self.feed_mm_min:g} mm/min; written by twin positioning-test)",
-                 "G21 G90 G17 G61", f"G1 {name}{lo:.3f} {other}0 F{self.feed_mm_min:g}"]
+                 "G21 G90 G17 G61", f"G1 {name}{lo:.3f} {other}{self.other_mm:g} F{self.feed_mm_min:g}"]
         for j in range(1, self.runs + 1):
             lines.append(f"(run {j})")
             for v in p:
@@ -180,7 +192,8 @@ class PositioningPlan:
         return path
 
     def to_dict(self) -> dict:
-        return {"axis": self.axis, "span_mm": list(self.span_mm), "targets_mm": self.targets_mm.tolist(),
+        home = {"home_mm": list(self.home_mm)} if any(self.home_mm) else {}
+        return {**home, "axis": self.axis, "span_mm": list(self.span_mm), "targets_mm": self.targets_mm.tolist(),
                 "runs": self.runs, "feed_mm_min": self.feed_mm_min, "dwell_s": self.dwell_s,
                 "settle_s": self.settle_s, "read_s": self.dwell_s - self.settle_s, "overrun_mm": self.overrun_mm,
                 "cycle": "linear (standard) test cycle, overrun at both ends"}

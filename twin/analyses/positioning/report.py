@@ -7,7 +7,9 @@
                       R_um, R_up_um, R_down_um, E_um, E_up_um, E_down_um, M_um},
                      "camera_vs_truth": {FIGURE: camera - truth, ..., "agrees": bool},
                      "per_target": {P_mm, INSTRUMENT: {mean_up_um, mean_down_um, s_up_um, s_down_um, B_um}},
-                     "largest_motion_in_a_reading_um", "status", "simulated_s", "wall_s"}},
+                     "largest_motion_in_a_reading_um", "status", "simulated_s", "wall_s",
+                     "angles": {...}}},       where an angle is on or a rotation was measured
+                                              (:mod:`~twin.analyses.positioning.angles`)
      "setups": {SETUP: {"axes": {...}}},        every set-up (``axes`` is the first one's)
      "injected": {...}}                         the scenario's machine errors
 
@@ -23,7 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ...machine.as_built import ANGLES, has_angles
 from ...scenario import Scenario, axis_pair
+from .angles import angular_figures, format_angles
 from .evaluation import FIGURES, iso230_2, per_target
 from .runs import INSTRUMENTS
 from .table import deviations
@@ -43,8 +47,10 @@ def _um(v):
     return None if v is None or not math.isfinite(v) else round(float(v) * 1e6, 4)
 
 
-def evaluate_axis(plan, res: dict) -> dict:
-    """One axis of one set-up: the figures per instrument, the camera against the truth, per-target values."""
+def evaluate_axis(plan, res: dict, machine=None) -> dict:
+    """One axis of one set-up: the figures per instrument, the camera against the truth, per-target values;
+    with ``machine`` (the scenario's ``[machine]``), the angles where they show
+    (:func:`~twin.analyses.positioning.angles.angular_figures`)."""
     out = {"status": res["status"], "simulated_s": round(res["simulated_s"], 3), "wall_s": round(res["wall_s"], 3)}
     if res.get("stop_reason"):
         out["stop_reason"] = res["stop_reason"]
@@ -69,6 +75,10 @@ def evaluate_axis(plan, res: dict) -> dict:
     moving = res["readings"]["moving_m"]
     out["largest_motion_in_a_reading_um"] = _um(np.nanmax(moving)) if np.isfinite(moving).any() else None
     out["per_target"] = targets
+    if machine is not None and res["status"] == "ok":
+        block = angular_figures(plan, res["readings"], machine)
+        if block is not None:
+            out["angles"] = block
     return out
 
 
@@ -80,7 +90,16 @@ def injected_values(s: Scenario) -> dict:
             "backlash_um": {"x": backlash[0], "y": backlash[1]}, "squareness_urad": mc.squareness_urad,
             "straightness_um": {"x": straight[0], "y": straight[1]},
             "periodic_lead_error_um": mc.periodic_lead_error_um, "thermal_growth_ppm": mc.thermal_growth_ppm,
-            "thermal_ramp_ppm_per_s": mc.thermal_ramp_ppm_per_s}
+            "thermal_ramp_ppm_per_s": mc.thermal_ramp_ppm_per_s, **_injected_angles(mc)}
+
+
+def _injected_angles(mc) -> dict:
+    """The angle keys and the tool offset, where an angle is on (nothing otherwise)."""
+    if not has_angles(mc):
+        return {}
+    keys = [f"{kind}{term}_urad" for kind in ANGLES for term in ("", "_bow", "_cyclic")]
+    return {"angles_urad": {k: dict(zip("xy", axis_pair(getattr(mc, k)))) for k in keys},
+            "angle_period_mm": mc.angle_period_mm, "tool_offset_mm": list(mc.tool_offset_mm)}
 
 
 def _f(v, width=9):
@@ -120,6 +139,8 @@ def format_report(doc: dict) -> str:
             if moving is not None and moving > MOVING_UM:
                 lines.append(f"{'':40s}warning: the tool moved up to {moving:.2f} um during a reading: not at "
                              "rest; lengthen --dwell-s / --settle-s")
+            if a.get("angles"):
+                lines += format_angles(axis, a["angles"])
             lines.append(f"{'':40s}test took {a['simulated_s']:.1f} s simulated, {a['wall_s']:.1f} s wall")
     inj = doc["injected"]
     lines.append(f"injected: lead error x {inj['lead_error_um']['x']:g} / y {inj['lead_error_um']['y']:g} um over "
@@ -148,7 +169,7 @@ def write_csv(rows_by_setup: dict, path: Path) -> None:
                 for k, ap in enumerate(plan.approaches()):
                     target = plan.targets_mm[ap.target]
                     dev = [(rd[inst][k, plan.index] - target * 1e-3) * 1e6 for inst in INSTRUMENTS]
-                    perp = [rd[inst][k, 1 - plan.index] * 1e6 for inst in INSTRUMENTS]
+                    perp = [(rd[inst][k, 1 - plan.index] - plan.other_mm * 1e-3) * 1e6 for inst in INSTRUMENTS]
                     w.writerow([axis, ap.run, ap.direction, f"{target:.3f}"]
                                + ["" if not np.isfinite(v) else f"{v:.4f}" for v in dev] + [setup]
                                + ["" if not np.isfinite(v) else f"{v:.4f}" for v in perp]

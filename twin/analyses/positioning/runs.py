@@ -34,7 +34,8 @@ from ..calibrate import measuring_sensor
 from ..compare import TABLE_TO_MEASURE, setup_overrides
 from .plan import PositioningPlan
 
-__all__ = ["positioning_scenario", "instrument_scenario", "simulate_measured", "run_axis", "read_dwells", "dwell_segments", "INSTRUMENTS"]
+__all__ = ["positioning_scenario", "instrument_scenario", "simulate_measured", "run_axis", "read_dwells", "dwell_segments",
+           "poses_matter", "record_tool_minus_camera", "INSTRUMENTS"]
 
 INSTRUMENTS = ("truth", "camera", "encoder")
 #: the run's reference comes to rest at the target for at least this share of the dwell
@@ -75,13 +76,18 @@ def dwell_segments(reference_m: np.ndarray, min_cycles: int) -> list[tuple[int, 
     return out
 
 
-def read_dwells(r, plan: PositioningPlan) -> dict:
+def read_dwells(r, plan: PositioningPlan, tool_minus_camera=None) -> dict:
     """The readings of one run: arrays over the plan's approaches (NaN where the run never got there).
 
     Returns ``{"t_s": (N,), "frames": (N,), "moving_m": (N,), "truth" | "camera" | "encoder": (N, 2)
-    positions in m}``; ``moving_m`` is how far the tool moved along the axis during the
-    reading (the standard reads an axis at rest; the encoder may hunt inside the play while
-    the tool stands still, so it is the truth's, as an interferometer checks its reading).
+    positions in m, "theta_rad", "true_theta_rad": (N,), "abbe_m": (N, 2)}``; ``moving_m`` is how
+    far the tool moved along the axis during the reading (the standard reads an axis at rest;
+    the encoder may hunt inside the play while the tool stands still, so it is the truth's, as
+    an interferometer checks its reading).  ``theta_rad``: the camera's measured rotation, the
+    mean over its frames in the window (NaN: a target that shows none), ``true_theta_rad`` the
+    plant's over the same frames; ``abbe_m``: how far the tool point is from where it would be
+    were nothing turned (the optical centre plus the nominal tool offset), over the same frames,
+    from ``tool_minus_camera`` (:func:`simulate_measured`'s record; NaN without one).
     """
     dt = r.scenario.control_period_s
     approaches = plan.approaches()
@@ -89,18 +95,21 @@ def read_dwells(r, plan: PositioningPlan) -> dict:
     out = {"t_s": np.full(n, np.nan), "frames": np.zeros(n, dtype=int), "moving_m": np.full(n, np.nan)}
     for name in INSTRUMENTS:
         out[name] = np.full((n, 2), np.nan)
+    out["theta_rad"], out["true_theta_rad"], out["abbe_m"] = np.full(n, np.nan), np.full(n, np.nan), np.full((n, 2), np.nan)
+    poses = None if tool_minus_camera is None or not len(tool_minus_camera) else np.asarray(tool_minus_camera)
     segments = dwell_segments(r.reference_m, int(_DWELL_SHARE * plan.dwell_s / dt))
     read = max(1, int(round((plan.dwell_s - plan.settle_s) / dt)))
     log = r.measurements
     valid = log[:, 6] > 0.5 if log.size else np.zeros(0, dtype=bool)
     caps = log[valid, 0].astype(int) if log.size else np.zeros(0, dtype=int)
     measured = log[valid, 2:4] if log.size else np.zeros((0, 2))
+    theta = log[valid, 7:9] if log.size else np.zeros((0, 2))
     targets = plan.targets_mm * 1e-3
     k = 0
     for a, b in segments:
         if k == n:
             break
-        expected = np.zeros(2)
+        expected = np.array(plan.home_mm, dtype=float) * 1e-3
         expected[plan.index] = targets[approaches[k].target]
         if not np.allclose(r.reference_m[a + 1], expected, atol=1e-9, rtol=0.0):
             continue                          # a rest that is not the next reading (the end of the program)
@@ -116,12 +125,46 @@ def read_dwells(r, plan: PositioningPlan) -> dict:
         out["frames"][i] = int(in_window.sum())
         if in_window.any():
             out["camera"][i] = measured[in_window].mean(axis=0)
+            seen = theta[in_window]
+            if np.isfinite(seen[:, 0]).any():
+                out["theta_rad"][i] = float(np.nanmean(seen[:, 0]))
+                out["true_theta_rad"][i] = float(np.nanmean(seen[:, 1]))
+        if poses is not None:
+            at = (poses[:, 0] >= w0) & (poses[:, 0] < b)
+            if at.any():
+                out["abbe_m"][i] = poses[at, 1:3].mean(axis=0) - plan_offset_m(r.scenario)[:2]
     return out
 
 
-def simulate_measured(sc: Scenario, instrument: Scenario | None, make_progress=None):
+def plan_offset_m(s: Scenario) -> np.ndarray:
+    """The tool offset from the optical centre, [dx, dy, dz] in m (``machine.tool_offset_mm``)."""
+    return np.asarray(s.machine.tool_offset_mm, dtype=float) * 1e-3
+
+
+def poses_matter(s: Scenario) -> bool:
+    """Whether the tool point is not simply the optical centre: a tool offset or an angle on."""
+    from ...machine.as_built import has_angles  # noqa: PLC0415
+    return bool(np.any(s.machine.tool_offset_mm)) or has_angles(s.machine)
+
+
+def record_tool_minus_camera(sensor, rows: list) -> None:
+    """Have ``sensor`` note, at each capture, the true tool point less the true optical centre
+    (``(capture cycle, dx, dy)`` appended to ``rows``), read from the plant as it captures: the
+    Abbe error the camera's point misses, judged by the model, not by a formula."""
+    poll, schedule = sensor.poll, sensor.schedule
+
+    def noted(k, plant, reference_m):
+        if schedule.is_capture(k):
+            rows.append((k, *(plant.true_position_m() - plant.camera_position_m())))
+        return poll(k, plant, reference_m)
+
+    sensor.poll = noted
+
+
+def simulate_measured(sc: Scenario, instrument: Scenario | None, make_progress=None, tool_minus_camera=None):
     """Run ``sc`` with the measuring vision of ``instrument`` beside it (None: its own sensor);
-    the RunResult.  ``make_progress``: None or a callable making a ``simulate`` progress callback."""
+    the RunResult.  ``make_progress``: None or a callable making a ``simulate`` progress callback;
+    ``tool_minus_camera``: a list the sensor fills at its captures (:func:`record_tool_minus_camera`)."""
     from ...sim.assembly import assemble, build_sensor  # noqa: PLC0415
     from ...sim.loop import simulate  # noqa: PLC0415
     from ...sim.safety import check_envelope  # noqa: PLC0415
@@ -129,6 +172,8 @@ def simulate_measured(sc: Scenario, instrument: Scenario | None, make_progress=N
     if instrument is not None:
         check_envelope(instrument, parts.reference)          # the camera must see the target all along
         parts.sensor = build_sensor(instrument, parts.trajectory, parts.plant)
+    if tool_minus_camera is not None and hasattr(parts.plant, "camera_position_m"):
+        record_tool_minus_camera(parts.sensor, tool_minus_camera)
     try:
         return simulate(sc, progress=make_progress() if make_progress else None, parts=parts)
     finally:
@@ -149,8 +194,9 @@ def run_axis(task) -> dict:
     if not program.is_file():                 # a worker elsewhere (a Dask cluster): the same program
         plan.write_program(program.parent)
     t0 = time.perf_counter()
-    r = simulate_measured(sc, instrument, make_progress)
-    readings = read_dwells(r, plan)
+    poses = [] if poses_matter(sc) else None
+    r = simulate_measured(sc, instrument, make_progress, poses)
+    readings = read_dwells(r, plan, poses)
     return {"setup": setup, "axis": plan.axis, "status": r.status, "stop_reason": r.stop_reason,
             "readings": readings, "simulated_s": float(r.t_s[-1] + sc.control_period_s) if r.n else 0.0,
             "wall_s": time.perf_counter() - t0, "loop_wall_s": r.wall_time_s,

@@ -40,7 +40,7 @@ def deviations(plan, readings: dict, instrument: str) -> dict:
     for k, ap in enumerate(plan.approaches()):
         key = "up" if ap.direction == "+" else "down"
         out[key][ap.target, ap.run - 1] = pos[k, plan.index] - targets[ap.target]
-        out["perp_" + key][ap.target, ap.run - 1] = pos[k, 1 - plan.index]
+        out["perp_" + key][ap.target, ap.run - 1] = pos[k, 1 - plan.index] - plan.other_mm * 1e-3
     return out
 
 

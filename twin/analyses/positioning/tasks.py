@@ -87,7 +87,7 @@ def execute(tasks: list, pool, then=None) -> list:
 
 def positioning_document(s, setups, plans: dict, results: dict, wall_s: float) -> dict:
     """``positioning.json`` (:mod:`~twin.analyses.positioning.report`) of ``results[setup][axis]``."""
-    setup_docs = {name: {"axes": {a: evaluate_axis(plans[a], results[name][a]) for a in plans}} for name in setups}
+    setup_docs = {name: {"axes": {a: evaluate_axis(plans[a], results[name][a], s.machine) for a in plans}} for name in setups}
     first = results[setups[0]][next(iter(plans))]
     timing = {name: {a: {"simulated_s": round(results[name][a]["simulated_s"], 3),
                          "wall_s": round(results[name][a]["wall_s"], 3)} for a in plans} for name in setups}
