@@ -200,3 +200,71 @@ def test_bad_input_is_one_line_exit_2_and_leaves_nothing(argv, words, tmp_path, 
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and words in err
     assert not out.exists()
+
+
+# -- the angles (issue 28): yaw per target, the Abbe error at the tool ----------------------
+
+ANGLES = ["--set", "machine.yaw_urad=[40, 25]", "--set", "machine.tool_offset_mm=[40, 30, 0]",
+          "--set", "sensor.target='star'", "--set", "sensor.roi_px=0"]
+
+
+def test_the_angles_show_where_they_act_and_the_abbe_error_is_yaw_times_the_offset(tmp_path, capsys):
+    out = tmp_path / "angles"
+    assert main(["positioning-test", "default", *SHORT, *ANGLES, "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "yaw per 100 mm of x" in text and "at the camera's point (truth)" in text
+    doc = json.loads((out / "positioning.json").read_text())
+    x = doc["axes"]["x"]
+    a, pt = x["angles"], x["angles"]["per_target"]
+    # the program commands the tool point: the carriages about home, the tool 40, 30 mm beyond
+    assert doc["test"]["plans"]["x"]["home_mm"] == [40.0, 30.0]
+    assert pt["P_mm"][0] == 34.0 and pt["carriage_mm"][0] == -6.0
+    # the yaw the X carriage turns by: 40 urad per 100 mm of its travel, zero at home
+    assert pt["yaw_injected_urad"][0] == pytest.approx(-2.4, abs=1e-9)
+    assert a["yaw_per_100mm_urad"]["injected"] == pytest.approx(40.0, rel=1e-6)
+    assert a["yaw_per_100mm_urad"]["true"] == pytest.approx(40.0, rel=0.01)       # the model turns as injected
+    # the camera's reading of it: 6 frames a reading of 9 urad each, over 12 mm: within its standard error
+    y = a["yaw_per_100mm_urad"]
+    assert abs(y["measured"] - 40.0) < 4.0 * y["measured_se"]
+    # the Abbe error the model makes (tool less the optical centre, at each frame) is the geometry's
+    # omega x d: along x -yaw dy, across +yaw dx, to 2 nm
+    yaw = np.array(pt["yaw_injected_urad"]) * 1e-6
+    assert np.allclose(pt["abbe_true_along_um"], -yaw * 30e-3 * 1e6, atol=0.002)
+    assert np.allclose(pt["abbe_true_across_um"], yaw * 40e-3 * 1e6, atol=0.002)
+    assert np.allclose(pt["abbe_injected_along_um"], -yaw * 30e-3 * 1e6, atol=1e-4)
+    # the figures at the camera's point are the tool's less that error; the test's own rows are beside them
+    f = a["figures_um"]
+    assert set(f) == {"tool", "camera_point", "camera", "camera_with_yaw"}
+    assert f["tool"]["A_um"] == x["truth"]["A_um"] and f["camera"]["M_um"] == x["camera"]["M_um"]
+    mean_tool = 0.5 * (np.array(x["per_target"]["truth"]["mean_up_um"]) + np.array(x["per_target"]["truth"]["mean_down_um"]))
+    assert f["tool"]["M_um"] == pytest.approx(np.ptp(mean_tool), abs=1e-3)
+    assert f["camera_point"]["M_um"] == pytest.approx(np.ptp(mean_tool - np.array(pt["abbe_true_along_um"])), abs=1e-3)
+    assert doc["injected"]["angles_urad"]["yaw_urad"] == {"x": 40.0, "y": 25.0}
+
+
+def test_nothing_about_angles_without_them(tmp_path, capsys):
+    out = tmp_path / "plain"
+    assert main(["positioning-test", "default", *SHORT, "--set", "machine.tool_offset_mm=[0, 0, 0]",
+                 "--out", str(out)]) == 0
+    assert "angles of" not in capsys.readouterr().out
+    doc = json.loads((out / "positioning.json").read_text())
+    assert "angles" not in doc["axes"]["x"] and "angles_urad" not in doc["injected"]
+    assert "home_mm" not in doc["test"]["plans"]["x"]
+
+
+def test_a_tool_offset_moves_the_program_and_cuts_the_default_span(tmp_path, capsys):
+    from twin.analyses.positioning.command import plans_from_args
+    from twin.scenario import load_scenario
+    s = load_scenario("default", ["machine.tool_offset_mm=[40, -30, 0]"])
+    args = SimpleNamespace(axis="xy", span_mm=None, targets=5, runs=2, feed_mm_min=600.0, dwell_s=1.2, settle_s=0.5,
+                           overrun_mm=2.0)
+    plans = plans_from_args(s, args)
+    # the carriages over -45 .. 8 and -18 .. 45 about home: the tool (40, -30) mm beyond stays within +-48
+    assert plans["x"].span_mm == (-45.0, 8.0) and plans["y"].span_mm == (-18.0, 45.0)
+    assert plans["x"].targets_mm[[0, -1]].tolist() == [-5.0, 48.0] and plans["x"].other_mm == -30.0
+    assert "G1 X-7.000 Y-30 F600" in plans["x"].program()
+    out = tmp_path / "out"
+    assert main(["positioning-test", "default", "--set", "machine.tool_offset_mm=[40, 0, 0]", "--span-mm=-40:40",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "tool_offset_mm" in err and not out.exists()

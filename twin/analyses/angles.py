@@ -7,6 +7,8 @@
 - :func:`tilt_shift`: pitch and roll tilt the camera; its view of the LCD moves by the
   stand-off times the angle, an error of the direct sensor itself.  Measured in the
   rendered camera against that formula;
+- :func:`star_bias`: what the star's per-pose error depends on (noise-free frames over the
+  LCD's sub-pixel phase, the camera's, the yaw);
 - :func:`write_angle_accuracy`: the yaw's 1-sigma into ``twin/sensing/camera_accuracy.json``
   (``angle_sigma_urad``: the emulated sensor's rotation noise and the yaw model's), the
   other entries left as they are.
@@ -33,7 +35,7 @@ from ..scenario import MachineConfig, SensorConfig
 from ..sensing.sensors import CAMERA_ACCURACY_FILE
 from .accuracy import camera_sensor_on, format_rows
 
-__all__ = ["cramer_rao", "angle_accuracy", "moving_accuracy", "tilt_shift", "write_angle_accuracy",
+__all__ = ["cramer_rao", "angle_accuracy", "moving_accuracy", "tilt_shift", "star_bias", "write_angle_accuracy",
            "stand_off_m", "main"]
 
 
@@ -165,6 +167,48 @@ def tilt_shift(angles_urad=(-60.0, -30.0, 30.0, 60.0), poses: int = 12, frames: 
     return rows
 
 
+def star_bias(steps: int = 8, seed: int = 0) -> list[dict]:
+    """What the star's per-pose error depends on: noise-free frames (read and shot noise off,
+    so each pose's error is its bias alone, one frame each) over four scans.
+
+    - **the LCD's phase**: camera and target moved together over one LCD pixel (the panel
+      redraws the 8-bit star at each sub-pixel position), along x and along y, with the
+      other coordinate at home (the star's centre on a pixel centre of the panel's middle
+      row / column: a picture symmetric about that axis) and 13 mm off it;
+    - **the camera's phase**: the camera moved over one camera pixel, the picture held;
+    - **the yaw**: -200 .. 200 urad at home.
+
+    Returns one row per scan: the error at each step (urad), its RMS and peak to peak.
+    """
+    table, cam = _star_table(seed)
+    cam.camera.read_noise_dn, cam.camera.shot_noise = 0.0, False
+    lcd, px = cam.display.pitch_m, cam.calibration.scale_um_per_px * 1e-6
+    refresh = [0]
+
+    def error(q, yaw=0.0, redraw=True):
+        table.place(np.asarray(q, dtype=float), {"x_yaw": yaw})
+        truth = table.true_position_m()
+        refresh[0] += redraw              # a new refresh instant: the panel draws the target where it is now
+        cam.measure(table.data, float(refresh[0]), truth)
+        return (cam.last_theta_rad - table.true_yaw_rad()) * 1e6
+
+    f = np.arange(steps) / steps
+    off = 0.013
+    scans = [("LCD phase along x, y at home (symmetric row)", [error((v * lcd, 0.0)) for v in f]),
+             ("LCD phase along y, x at home (symmetric column)", [error((0.0, v * lcd)) for v in f]),
+             (f"LCD phase along x, y {off * 1e3:g} mm", [error((v * lcd, off)) for v in f]),
+             (f"LCD phase along y, x {off * 1e3:g} mm", [error((off, v * lcd)) for v in f]),
+             ("LCD phase along the diagonal", [error((v * lcd, v * lcd)) for v in f])]
+    error((off, off))                     # the picture drawn there, then held
+    scans.append((f"camera phase along y, picture held at ({off * 1e3:g}, {off * 1e3:g}) mm",
+                  [error((off, off + v * px), redraw=False) for v in f]))
+    yaws = np.linspace(-200.0, 200.0, steps + 1)
+    scans.append(("yaw -200 .. 200 urad at home", [error((0.0, 0.0), y * 1e-6) for y in yaws]))
+    cam.close()
+    return [{"scan": name, "error_urad": " ".join(f"{v:+.1f}" for v in e), "rms_urad": round(float(np.sqrt(np.mean(
+        np.square(e)))), 2), "peak_to_peak_urad": round(float(np.ptp(e)), 2)} for name, e in scans]
+
+
 def write_angle_accuracy(path: Path | None = None, **kwargs) -> dict:
     """Measure the yaw's per-frame accuracy (:func:`angle_accuracy`) and write it into
     ``camera_accuracy.json`` as ``angle_sigma_urad`` (the other entries are kept)."""
@@ -182,7 +226,7 @@ def main(argv=None) -> int:
     """``python -m twin.analyses.angles [--quick] [--write] [--only ...]``."""
     ap = argparse.ArgumentParser(prog="python -m twin.analyses.angles", description=main.__doc__)
     ap.add_argument("--quick", action="store_true", help="fewer poses and frames (a smoke run)")
-    ap.add_argument("--only", choices=("static", "moving", "tilt"), action="append")
+    ap.add_argument("--only", choices=("static", "moving", "tilt", "bias"), action="append")
     ap.add_argument("--write", action="store_true", help=f"write angle_sigma_urad into {CAMERA_ACCURACY_FILE.name}")
     a = ap.parse_args(argv)
     poses, frames = (6, 4) if a.quick else (20, 8)
@@ -191,7 +235,7 @@ def main(argv=None) -> int:
         print(f"camera yaw accuracy {acc['rms_urad']:.2f} urad per frame (bound {acc['crb_urad']:.2f}) "
               f"-> {CAMERA_ACCURACY_FILE}")
         return 0
-    only = set(a.only or ("static", "moving", "tilt"))
+    only = set(a.only or ("static", "moving", "tilt", "bias"))
     if "static" in only:
         print("the star target, static, per frame (rendered camera, 640 x 480, 2 DN read noise, shot noise):")
         print(format_rows([angle_accuracy(n_poses=poses, frames=frames)]))
@@ -202,6 +246,10 @@ def main(argv=None) -> int:
         print("\na tilt's apparent shift in the rendered camera against stand-off x angle "
               f"(stand-off {stand_off_m(XYTable()) * 1e3:.1f} mm):")
         print(format_rows(tilt_shift(poses=4 if a.quick else 12)))
+    if "bias" in only:
+        print("\nthe star's error per pose, noise-free frames (its bias alone), over the LCD's sub-pixel phase, the "
+              "camera's and the yaw:")
+        print(format_rows(star_bias()))
     return 0
 
 

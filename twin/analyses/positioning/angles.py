@@ -23,8 +23,8 @@ does not.  Per axis this module reports, where the test shows them:
   sees it); the truth (at the tool) and the camera with the rotation ignored are the test's
   own rows.
 
-Nothing here when no angle is on and no rotation was measured: the test's figures are then
-what they were.
+Nothing here when no angle is on (a star target on a machine without angles included): the
+test's figures are then what they were.
 """
 
 from __future__ import annotations
@@ -91,8 +91,7 @@ def _iso(plan, positions_m: np.ndarray) -> dict:
 
 def angular_figures(plan, readings: dict, machine) -> dict | None:
     """The ``angles`` block of one axis (module doc), or None when there is nothing to show."""
-    measured_any = np.isfinite(readings["theta_rad"]).any()
-    if not (has_angles(machine) or measured_any):
+    if not has_angles(machine):
         return None
     i, d = plan.index, np.asarray(machine.tool_offset_mm, dtype=float) * 1e-3
     home = np.array(plan.home_mm) * 1e-3

@@ -16,7 +16,7 @@ from .evaluation import per_target
 from .runs import INSTRUMENTS
 from .table import deviations
 
-__all__ = ["plot_positioning", "DIRECTION_STYLE"]
+__all__ = ["plot_positioning", "plot_angles", "DIRECTION_STYLE"]
 
 DIRECTION_STYLE = {"up": ("C0", "positive (↑)"), "down": ("C3", "negative (↓)")}
 _TITLES = {"truth": "truth (interferometer's role)", "camera": "camera (direct sensing)",
@@ -54,6 +54,48 @@ def plot_positioning(plan, res: dict, figures: dict, path: Path, title: str) -> 
     handles, labels = next(((h, lab) for h, lab in (ax.get_legend_handles_labels() for ax in axes) if h), ([], []))
     if handles:                 # below the panels: inside one it covers the readings at an end of the travel
         fig.legend(handles, labels, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.suptitle(title, fontsize=11)
+    save_figure(fig, path, dpi=110)
+
+
+def plot_angles(plan, res: dict, angles: dict, path: Path, title: str) -> None:
+    """The angles of one axis (``positioning.json``'s ``angles``): the yaw at each target
+    (every reading, the targets' means, the true and the injected, with the fitted slopes),
+    and the Abbe error tool - camera along and across the axis (true, injected, from the
+    camera's measured yaw)."""
+    from ..plotting import plt, save_figure  # noqa: PLC0415
+    pt, y = angles["per_target"], angles["yaw_per_100mm_urad"]
+    q = np.array(pt["carriage_mm"])
+    q_all = np.array([q[ap.target] for ap in plan.approaches()])
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.6), layout="constrained")
+    ax = axes[0]
+    theta = res["readings"]["theta_rad"] * 1e6
+    if np.isfinite(theta).any():
+        ax.plot(q_all, theta, ".", color="C0", ms=3, alpha=0.4, label="camera, each reading")
+        se = f" +- {y['measured_se']:.1f}" if y.get("measured_se") is not None else ""
+        ax.plot(q, [np.nan if v is None else v for v in pt["yaw_measured_urad"]], "o", color="C0",
+                label=f"camera, target's mean: {y['measured']:.1f}{se} urad / 100 mm")
+    ax.plot(q, [np.nan if v is None else v for v in pt["yaw_true_urad"]], "s", mfc="none", color="k",
+            label=f"true (the model): {y['true']:.1f}" if y["true"] is not None else "true")
+    ax.plot(q, pt["yaw_injected_urad"], "-", color="C3", lw=1.2, label=f"injected: {y['injected']:.1f}")
+    ax.set_xlabel(f"{plan.axis} carriage position from home (mm)")
+    ax.set_ylabel("yaw (urad)")
+    ax.set_title(f"yaw of the camera over the test of {plan.axis}", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax = axes[1]
+    for side, colour in (("along", "C0"), ("across", "C2")):
+        ax.plot(q, pt[f"abbe_injected_{side}_um"], "-", color=colour, lw=1.2, label=f"{side} {plan.axis}: injected")
+        ax.plot(q, [np.nan if v is None else v for v in pt[f"abbe_true_{side}_um"]], "s", mfc="none", color=colour,
+                label=f"{side}: true (tool - camera)")
+        ax.plot(q, [np.nan if v is None else v for v in pt[f"abbe_measured_{side}_um"]], "x", color=colour,
+                label=f"{side}: from the camera's yaw")
+    d = angles["tool_offset_mm"]
+    ax.set_xlabel(f"{plan.axis} carriage position from home (mm)")
+    ax.set_ylabel("tool point less the camera's point (um)")
+    ax.set_title(f"the Abbe error: the tool ({d[0]:g}, {d[1]:g}, {d[2]:g}) mm from the camera", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
     fig.suptitle(title, fontsize=11)
     save_figure(fig, path, dpi=110)
 

@@ -15,7 +15,7 @@ from pathlib import Path
 from ...paths import atomic_write_text
 from ...progress import cycle_progress, progress_bar
 from ...sim.safety import check_scenario
-from .plots import plot_positioning
+from .plots import plot_angles, plot_positioning
 from .report import evaluate_axis, injected_values, write_csv
 from .runs import instrument_scenario, positioning_scenario
 
@@ -112,4 +112,9 @@ def write_positioning(doc: dict, results: dict, plans: dict, out: Path) -> list[
             plot_positioning(plans[a], results[name][a], axis_doc, path,
                              f"ISO 230-2 positioning test of {a}: {doc['test']['scenario']}, {name}")
             plots.append(path)
+            if axis_doc.get("angles"):
+                path = path.with_name(path.stem + "-angles.png")
+                plot_angles(plans[a], results[name][a], axis_doc["angles"], path,
+                            f"angles in the positioning test of {a}: {doc['test']['scenario']}, {name}")
+                plots.append(path)
     return plots
