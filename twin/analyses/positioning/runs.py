@@ -103,7 +103,8 @@ def read_dwells(r, plan: PositioningPlan, tool_minus_camera=None) -> dict:
     valid = log[:, 6] > 0.5 if log.size else np.zeros(0, dtype=bool)
     caps = log[valid, 0].astype(int) if log.size else np.zeros(0, dtype=int)
     measured = log[valid, 2:4] if log.size else np.zeros((0, 2))
-    theta = log[valid, 7:9] if log.size else np.zeros((0, 2))
+    # a log without the rotation's columns (a stand-in's) measured none
+    theta = log[valid, 7:9] if log.size and log.shape[1] >= 9 else np.full((len(measured), 2), np.nan)
     targets = plan.targets_mm * 1e-3
     k = 0
     for a, b in segments:
