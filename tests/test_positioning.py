@@ -240,6 +240,11 @@ def test_the_angles_show_where_they_act_and_the_abbe_error_is_yaw_times_the_offs
     assert f["tool"]["M_um"] == pytest.approx(np.ptp(mean_tool), abs=1e-3)
     assert f["camera_point"]["M_um"] == pytest.approx(np.ptp(mean_tool - np.array(pt["abbe_true_along_um"])), abs=1e-3)
     assert doc["injected"]["angles_urad"]["yaw_urad"] == {"x": 40.0, "y": 25.0}
+    rows = (out / "positioning.csv").read_text().splitlines()
+    assert rows[0].endswith(",time_s,yaw_camera_urad,yaw_true_urad,abbe_along_um,abbe_across_um")
+    first = rows[1].split(",")                  # the first reading: at -6 mm from home, the X yaw -2.4 urad
+    assert float(first[-3]) == pytest.approx(-2.4, abs=0.05) and float(first[-2]) == pytest.approx(0.072, abs=0.003)
+    assert (out / "positioning-x-angles.png").stat().st_size > 0
 
 
 def test_nothing_about_angles_without_them(tmp_path, capsys):
@@ -250,6 +255,8 @@ def test_nothing_about_angles_without_them(tmp_path, capsys):
     doc = json.loads((out / "positioning.json").read_text())
     assert "angles" not in doc["axes"]["x"] and "angles_urad" not in doc["injected"]
     assert "home_mm" not in doc["test"]["plans"]["x"]
+    assert "yaw" not in (out / "positioning.csv").read_text().splitlines()[0]
+    assert not (out / "positioning-x-angles.png").exists()
 
 
 def test_a_tool_offset_moves_the_program_and_cuts_the_default_span(tmp_path, capsys):

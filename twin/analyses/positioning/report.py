@@ -32,8 +32,8 @@ from .evaluation import FIGURES, iso230_2, per_target
 from .runs import INSTRUMENTS
 from .table import deviations
 
-__all__ = ["evaluate_axis", "injected_values", "format_report", "write_csv", "CSV_COLUMNS", "AGREE_UM", "AGREE_SHARE",
-           "HEADLINE"]
+__all__ = ["evaluate_axis", "injected_values", "format_report", "write_csv", "CSV_COLUMNS", "ANGLE_COLUMNS", "AGREE_UM",
+           "AGREE_SHARE", "HEADLINE"]
 
 AGREE_UM = 1.0
 AGREE_SHARE = 0.10
@@ -157,12 +157,22 @@ CSV_COLUMNS = ("axis", "run", "direction", "target_mm", "deviation_truth_um", "d
                "perpendicular_encoder_um", "camera_frames", "time_s")
 
 
-def write_csv(rows_by_setup: dict, path: Path) -> None:
-    """``positioning.csv``: one row per set-up, axis, target and run (``rows_by_setup[setup][axis] = (plan, res)``)."""
+#: the columns after :data:`CSV_COLUMNS` where an angle is on: the camera's and the true yaw over the
+#: reading, the Abbe error (tool - camera's point, along and across the axis)
+ANGLE_COLUMNS = ("yaw_camera_urad", "yaw_true_urad", "abbe_along_um", "abbe_across_um")
+
+
+def _cells(values, scale) -> list[str]:
+    return ["" if not np.isfinite(v) else f"{v * scale:.4f}" for v in values]
+
+
+def write_csv(rows_by_setup: dict, path: Path, angles: bool = False) -> None:
+    """``positioning.csv``: one row per set-up, axis, target and run (``rows_by_setup[setup][axis] = (plan, res)``);
+    ``angles``: with :data:`ANGLE_COLUMNS` (an angle on)."""
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(CSV_COLUMNS)
+        w.writerow(CSV_COLUMNS + (ANGLE_COLUMNS if angles else ()))
         for setup, by_axis in rows_by_setup.items():
             for axis, (plan, res) in by_axis.items():
                 rd = res["readings"]
@@ -173,5 +183,8 @@ def write_csv(rows_by_setup: dict, path: Path) -> None:
                     w.writerow([axis, ap.run, ap.direction, f"{target:.3f}"]
                                + ["" if not np.isfinite(v) else f"{v:.4f}" for v in dev] + [setup]
                                + ["" if not np.isfinite(v) else f"{v:.4f}" for v in perp]
-                               + [int(rd["frames"][k]), "" if not np.isfinite(rd["t_s"][k]) else f"{rd['t_s'][k]:.3f}"])
+                               + [int(rd["frames"][k]), "" if not np.isfinite(rd["t_s"][k]) else f"{rd['t_s'][k]:.3f}"]
+                               + (_cells((rd["theta_rad"][k], rd["true_theta_rad"][k]), 1e6)
+                                  + _cells((rd["abbe_m"][k, plan.index], rd["abbe_m"][k, 1 - plan.index]), 1e6)
+                                  if angles else []))
     tmp.replace(path)

@@ -102,7 +102,8 @@ def write_positioning(doc: dict, results: dict, plans: dict, out: Path) -> list[
     """``positioning.json``, ``positioning.csv`` and the plots; returns the plot paths."""
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "positioning.json", json.dumps(doc, indent=2) + "\n")
-    write_csv({name: {a: (plans[a], results[name][a]) for a in plans} for name in results}, out / "positioning.csv")
+    write_csv({name: {a: (plans[a], results[name][a]) for a in plans} for name in results}, out / "positioning.csv",
+              angles="angles_urad" in doc["injected"])
     plots = []
     for i, (name, rec) in enumerate(doc["setups"].items()):
         for a, axis_doc in rec["axes"].items():
