@@ -175,7 +175,8 @@ def star_bias(steps: int = 8, seed: int = 0) -> list[dict]:
       redraws the 8-bit star at each sub-pixel position), along x and along y, with the
       other coordinate at home (the star's centre on a pixel centre of the panel's middle
       row / column: a picture symmetric about that axis) and 13 mm off it;
-    - **the camera's phase**: the camera moved over one camera pixel, the picture held;
+    - **the camera's phase**: the camera moved over one camera pixel, the picture held; the
+      camera up to 40 um off the drawn target (as a machine's errors put it) at a yaw;
     - **the yaw**: -200 .. 200 urad at home.
 
     Returns one row per scan: the error at each step (urad), its RMS and peak to peak.
@@ -185,11 +186,11 @@ def star_bias(steps: int = 8, seed: int = 0) -> list[dict]:
     lcd, px = cam.display.pitch_m, cam.calibration.scale_um_per_px * 1e-6
     refresh = [0]
 
-    def error(q, yaw=0.0, redraw=True):
+    def error(q, yaw=0.0, redraw=True, drawn=None):
         table.place(np.asarray(q, dtype=float), {"x_yaw": yaw})
         truth = table.true_position_m()
         refresh[0] += redraw              # a new refresh instant: the panel draws the target where it is now
-        cam.measure(table.data, float(refresh[0]), truth)
+        cam.measure(table.data, float(refresh[0]), truth if drawn is None else np.asarray(drawn, dtype=float))
         return (cam.last_theta_rad - table.true_yaw_rad()) * 1e6
 
     f = np.arange(steps) / steps
@@ -202,6 +203,10 @@ def star_bias(steps: int = 8, seed: int = 0) -> list[dict]:
     error((off, off))                     # the picture drawn there, then held
     scans.append((f"camera phase along y, picture held at ({off * 1e3:g}, {off * 1e3:g}) mm",
                   [error((off, off + v * px), redraw=False) for v in f]))
+    offsets = np.linspace(-40e-6, 40e-6, steps + 1)
+    for name, along in (("x", 0), ("y", 1)):          # a machine's errors: the camera microns off the drawn target
+        scans.append((f"camera 0 .. +-40 um off the drawn target along {name}, yaw 15 urad, at home",
+                      [error(np.eye(2)[along] * v, 15e-6, drawn=(0.0, 0.0)) for v in offsets]))
     yaws = np.linspace(-200.0, 200.0, steps + 1)
     scans.append(("yaw -200 .. 200 urad at home", [error((0.0, 0.0), y * 1e-6) for y in yaws]))
     cam.close()
