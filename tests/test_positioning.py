@@ -236,7 +236,8 @@ def test_the_angles_show_where_they_act_and_the_abbe_error_is_yaw_times_the_offs
     f = a["figures_um"]
     assert set(f) == {"tool", "camera_point", "camera", "camera_with_yaw"}
     assert f["tool"]["A_um"] == x["truth"]["A_um"] and f["camera"]["M_um"] == x["camera"]["M_um"]
-    mean_tool = 0.5 * (np.array(x["per_target"]["truth"]["mean_up_um"]) + np.array(x["per_target"]["truth"]["mean_down_um"]))
+    truth = x["per_target"]["truth"]
+    mean_tool = 0.5 * (np.array(truth["mean_up_um"]) + np.array(truth["mean_down_um"]))
     assert f["tool"]["M_um"] == pytest.approx(np.ptp(mean_tool), abs=1e-3)
     assert f["camera_point"]["M_um"] == pytest.approx(np.ptp(mean_tool - np.array(pt["abbe_true_along_um"])), abs=1e-3)
     assert doc["injected"]["angles_urad"]["yaw_urad"] == {"x": 40.0, "y": 25.0}
@@ -275,3 +276,18 @@ def test_a_tool_offset_moves_the_program_and_cuts_the_default_span(tmp_path, cap
                  "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "tool_offset_mm" in err and not out.exists()
+
+
+def test_a_pitch_moves_a_tool_above_the_camera_by_pitch_times_its_height(tmp_path, capsys):
+    out = tmp_path / "pitch"
+    assert main(["positioning-test", "default", *SHORT, "--span-mm=-20:20", "--set", "machine.pitch_urad=[30, 0]",
+                 "--set", "machine.tool_offset_mm=[0, 0, 20]", "--out", str(out)]) == 0
+    a = json.loads((out / "positioning.json").read_text())["axes"]["x"]["angles"]
+    pt = a["per_target"]
+    # X's pitch turns about y: a point dz above the camera moves along +x by pitch x dz
+    pitch = np.array(pt["carriage_mm"]) * 1e-3 * 30e-6 / 0.1
+    assert np.allclose(pt["abbe_injected_along_um"], pitch * 20e-3 * 1e6, atol=1e-4)
+    assert np.allclose(pt["abbe_true_along_um"], pitch * 20e-3 * 1e6, atol=0.002)
+    assert a["abbe_per_100mm_um"]["true_along"] == pytest.approx(0.6, abs=0.01)      # 30 urad x 20 mm per 100 mm
+    assert a["yaw_per_100mm_urad"]["measured"] is None and "camera_with_yaw" not in a["figures_um"]   # no star
+    assert "angles of x" in capsys.readouterr().out

@@ -68,9 +68,10 @@ def add_arguments(q, scenario_args) -> None:
     q.add_argument("--axis", default="xy", help="x, y or xy (both, the default: a compensation needs both)")
     q.add_argument("--targets", type=int, default=11, help="target positions per axis (default 11; ISO: >= 5)")
     q.add_argument("--runs", type=int, default=5, help="bidirectional runs (default 5, as the standard)")
-    q.add_argument("--span-mm", default=None, metavar="A:B", help="measurement travel of the carriages about home, e.g. --span-mm=-40:40 (with \"=\" when A is negative; "
-                        "default -45:45, cut so that a tool machine.tool_offset_mm beyond stays on the table; the "
-                        "targets are the tool point's)")
+    q.add_argument("--span-mm", default=None, metavar="A:B",
+                   help="measurement travel of the carriages about home, e.g. --span-mm=-40:40 (with \"=\" when A "
+                        "is negative; default -45:45, cut so that a tool machine.tool_offset_mm beyond stays on the "
+                        "table; the targets are the tool point's)")
     q.add_argument("--feed-mm-min", type=float, default=600.0, help="feed between targets (default 600)")
     q.add_argument("--dwell-s", type=float, default=1.2, help="rest at each target (default 1.2 s)")
     q.add_argument("--settle-s", type=float, default=0.5, help="part of the dwell before reading (default 0.5 s)")

@@ -34,8 +34,8 @@ from ..calibrate import measuring_sensor
 from ..compare import TABLE_TO_MEASURE, setup_overrides
 from .plan import PositioningPlan
 
-__all__ = ["positioning_scenario", "instrument_scenario", "simulate_measured", "run_axis", "read_dwells", "dwell_segments",
-           "poses_matter", "record_tool_minus_camera", "INSTRUMENTS"]
+__all__ = ["positioning_scenario", "instrument_scenario", "simulate_measured", "run_axis", "read_dwells",
+           "dwell_segments", "poses_matter", "record_tool_minus_camera", "INSTRUMENTS"]
 
 INSTRUMENTS = ("truth", "camera", "encoder")
 #: the run's reference comes to rest at the target for at least this share of the dwell
@@ -85,9 +85,10 @@ def read_dwells(r, plan: PositioningPlan, tool_minus_camera=None) -> dict:
     the encoder may hunt inside the play while the tool stands still, so it is the truth's, as
     an interferometer checks its reading).  ``theta_rad``: the camera's measured rotation, the
     mean over its frames in the window (NaN: a target that shows none), ``true_theta_rad`` the
-    plant's over the same frames; ``abbe_m``: how far the tool point is from where it would be
-    were nothing turned (the optical centre plus the nominal tool offset), over the same frames,
-    from ``tool_minus_camera`` (:func:`simulate_measured`'s record; NaN without one).
+    plant's over the same frames (over every frame where none measured it); ``abbe_m``: how
+    far the tool point is from where it would be were nothing turned (the optical centre plus
+    the nominal tool offset), over the same frames, from ``tool_minus_camera``
+    (:func:`simulate_measured`'s record; NaN without one).
     """
     dt = r.scenario.control_period_s
     approaches = plan.approaches()
@@ -95,7 +96,8 @@ def read_dwells(r, plan: PositioningPlan, tool_minus_camera=None) -> dict:
     out = {"t_s": np.full(n, np.nan), "frames": np.zeros(n, dtype=int), "moving_m": np.full(n, np.nan)}
     for name in INSTRUMENTS:
         out[name] = np.full((n, 2), np.nan)
-    out["theta_rad"], out["true_theta_rad"], out["abbe_m"] = np.full(n, np.nan), np.full(n, np.nan), np.full((n, 2), np.nan)
+    out["theta_rad"], out["true_theta_rad"] = np.full(n, np.nan), np.full(n, np.nan)
+    out["abbe_m"] = np.full((n, 2), np.nan)
     poses = None if tool_minus_camera is None or not len(tool_minus_camera) else np.asarray(tool_minus_camera)
     segments = dwell_segments(r.reference_m, int(_DWELL_SHARE * plan.dwell_s / dt))
     read = max(1, int(round((plan.dwell_s - plan.settle_s) / dt)))
@@ -127,17 +129,20 @@ def read_dwells(r, plan: PositioningPlan, tool_minus_camera=None) -> dict:
         if in_window.any():
             out["camera"][i] = measured[in_window].mean(axis=0)
             seen = theta[in_window]
-            if np.isfinite(seen[:, 0]).any():
-                out["theta_rad"][i] = float(np.nanmean(seen[:, 0]))
+            measured_theta = np.isfinite(seen[:, 0])
+            if measured_theta.any():                    # the true rotation over the frames that measured it
+                out["theta_rad"][i] = float(seen[measured_theta, 0].mean())
+                out["true_theta_rad"][i] = float(seen[measured_theta, 1].mean())
+            elif np.isfinite(seen[:, 1]).any():          # a target that shows none: the truth over every frame
                 out["true_theta_rad"][i] = float(np.nanmean(seen[:, 1]))
         if poses is not None:
             at = (poses[:, 0] >= w0) & (poses[:, 0] < b)
             if at.any():
-                out["abbe_m"][i] = poses[at, 1:3].mean(axis=0) - plan_offset_m(r.scenario)[:2]
+                out["abbe_m"][i] = poses[at, 1:3].mean(axis=0) - _offset_m(r.scenario)[:2]
     return out
 
 
-def plan_offset_m(s: Scenario) -> np.ndarray:
+def _offset_m(s: Scenario) -> np.ndarray:
     """The tool offset from the optical centre, [dx, dy, dz] in m (``machine.tool_offset_mm``)."""
     return np.asarray(s.machine.tool_offset_mm, dtype=float) * 1e-3
 
