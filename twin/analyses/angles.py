@@ -7,8 +7,8 @@
 - :func:`tilt_shift`: pitch and roll tilt the camera; its view of the LCD moves by the
   stand-off times the angle, an error of the direct sensor itself.  Measured in the
   rendered camera against that formula;
-- :func:`star_bias`: what the star's per-pose error depends on (noise-free frames over the
-  LCD's sub-pixel phase, the camera's, the yaw);
+- :func:`star_bias`: what the star's per-pose error depends on (the LCD's sub-pixel phase,
+  the camera's, the yaw);
 - :func:`write_angle_accuracy`: the yaw's 1-sigma into ``twin/sensing/camera_accuracy.json``
   (``angle_sigma_urad``: the emulated sensor's rotation noise and the yaw model's), the
   other entries left as they are.
@@ -167,51 +167,51 @@ def tilt_shift(angles_urad=(-60.0, -30.0, 30.0, 60.0), poses: int = 12, frames: 
     return rows
 
 
-def star_bias(steps: int = 8, seed: int = 0) -> list[dict]:
-    """What the star's per-pose error depends on: noise-free frames (read and shot noise off,
-    so each pose's error is its bias alone, one frame each) over four scans.
+def star_bias(steps: int = 6, frames: int = 48, seed: int = 0) -> list[dict]:
+    """What the star's per-pose error depends on: each pose's mean error over ``frames``
+    frames (the camera's noise on: with it off, the camera's own 8-bit quantisation is not
+    dithered and gives errors a real, noisy frame does not have), over five scans:
 
     - **the LCD's phase**: camera and target moved together over one LCD pixel (the panel
-      redraws the 8-bit star at each sub-pixel position), along x and along y, with the
-      other coordinate at home (the star's centre on a pixel centre of the panel's middle
-      row / column: a picture symmetric about that axis) and 13 mm off it;
-    - **the camera's phase**: the camera moved over one camera pixel, the picture held; the
-      camera up to 40 um off the drawn target (as a machine's errors put it) at a yaw;
-    - **the yaw**: -200 .. 200 urad at home.
+      redraws the 8-bit star at each sub-pixel position), along x at y home and at y 13 mm,
+      along y at x home and y -20 mm;
+    - **the camera's phase**: the camera moved over one camera pixel, the picture held;
+    - **the yaw**: -100 .. 100 urad at home.
 
-    Returns one row per scan: the error at each step (urad), its RMS and peak to peak.
+    Returns one row per scan: each pose's mean error (urad), the standard error of one such
+    mean (the frames' noise), the RMS of the means and what of it the noise does not explain.
     """
     table, cam = _star_table(seed)
-    cam.camera.read_noise_dn, cam.camera.shot_noise = 0.0, False
     lcd, px = cam.display.pitch_m, cam.calibration.scale_um_per_px * 1e-6
     refresh = [0]
 
-    def error(q, yaw=0.0, redraw=True, drawn=None):
+    def error(q, yaw=0.0, redraw=True):
         table.place(np.asarray(q, dtype=float), {"x_yaw": yaw})
         truth = table.true_position_m()
         refresh[0] += redraw              # a new refresh instant: the panel draws the target where it is now
-        cam.measure(table.data, float(refresh[0]), truth if drawn is None else np.asarray(drawn, dtype=float))
-        return (cam.last_theta_rad - table.true_yaw_rad()) * 1e6
+        e = []
+        for _ in range(frames):
+            cam.measure(table.data, float(refresh[0]), truth)
+            e.append((cam.last_theta_rad - table.true_yaw_rad()) * 1e6)
+        return float(np.mean(e)), float(np.std(e, ddof=1) / math.sqrt(frames))
 
     f = np.arange(steps) / steps
-    off = 0.013
-    scans = [("LCD phase along x, y at home (symmetric row)", [error((v * lcd, 0.0)) for v in f]),
-             ("LCD phase along y, x at home (symmetric column)", [error((0.0, v * lcd)) for v in f]),
-             (f"LCD phase along x, y {off * 1e3:g} mm", [error((v * lcd, off)) for v in f]),
-             (f"LCD phase along y, x {off * 1e3:g} mm", [error((off, v * lcd)) for v in f]),
-             ("LCD phase along the diagonal", [error((v * lcd, v * lcd)) for v in f])]
-    error((off, off))                     # the picture drawn there, then held
-    scans.append((f"camera phase along y, picture held at ({off * 1e3:g}, {off * 1e3:g}) mm",
-                  [error((off, off + v * px), redraw=False) for v in f]))
-    offsets = np.linspace(-40e-6, 40e-6, steps + 1)
-    for name, along in (("x", 0), ("y", 1)):          # a machine's errors: the camera microns off the drawn target
-        scans.append((f"camera 0 .. +-40 um off the drawn target along {name}, yaw 15 urad, at home",
-                      [error(np.eye(2)[along] * v, 15e-6, drawn=(0.0, 0.0)) for v in offsets]))
-    yaws = np.linspace(-200.0, 200.0, steps + 1)
-    scans.append(("yaw -200 .. 200 urad at home", [error((0.0, 0.0), y * 1e-6) for y in yaws]))
+    scans = [("LCD phase along x, y at home", [error((v * lcd, 0.0)) for v in f]),
+             ("LCD phase along x, y 13 mm", [error((v * lcd, 0.013)) for v in f]),
+             ("LCD phase along y, x at home, y -20 mm", [error((0.0, -0.02 + v * lcd)) for v in f])]
+    error((0.013, 0.013))                 # the picture drawn there, then held
+    scans.append(("camera phase along y, picture held at (13, 13) mm",
+                  [error((0.013, 0.013 + v * px), redraw=False) for v in f]))
+    scans.append(("yaw -100 .. 100 urad at home", [error((0.0, 0.0), y * 1e-6) for y in np.linspace(-100, 100, steps)]))
     cam.close()
-    return [{"scan": name, "error_urad": " ".join(f"{v:+.1f}" for v in e), "rms_urad": round(float(np.sqrt(np.mean(
-        np.square(e)))), 2), "peak_to_peak_urad": round(float(np.ptp(e)), 2)} for name, e in scans]
+    rows = []
+    for name, got in scans:
+        m, se = np.array([a for a, _ in got]), float(np.sqrt(np.mean(np.square([b for _, b in got]))))
+        spread = float(np.std(m, ddof=1))
+        beyond = math.sqrt(max(spread ** 2 - se ** 2, 0.0))
+        rows.append({"scan": name, "error_urad": " ".join(f"{v:+.1f}" for v in m), "+-_urad": round(se, 2),
+                     "spread_urad": round(spread, 2), "beyond_noise_urad": round(beyond, 2)})
+    return rows
 
 
 def write_angle_accuracy(path: Path | None = None, **kwargs) -> dict:
@@ -252,9 +252,9 @@ def main(argv=None) -> int:
               f"(stand-off {stand_off_m(XYTable()) * 1e3:.1f} mm):")
         print(format_rows(tilt_shift(poses=4 if a.quick else 12)))
     if "bias" in only:
-        print("\nthe star's error per pose, noise-free frames (its bias alone), over the LCD's sub-pixel phase, the "
-              "camera's and the yaw:")
-        print(format_rows(star_bias()))
+        print("\nthe star's error per pose (the mean of 48 frames) over the LCD's sub-pixel phase, the camera's and "
+              "the yaw:")
+        print(format_rows(star_bias(frames=16 if a.quick else 48)))
     return 0
 
 
