@@ -7,6 +7,8 @@
 - :func:`tilt_shift`: pitch and roll tilt the camera; its view of the LCD moves by the
   stand-off times the angle, an error of the direct sensor itself.  Measured in the
   rendered camera against that formula;
+- :func:`star_bias`: what the star's per-pose error depends on (the LCD's sub-pixel phase,
+  the camera's, the yaw);
 - :func:`write_angle_accuracy`: the yaw's 1-sigma into ``twin/sensing/camera_accuracy.json``
   (``angle_sigma_urad``: the emulated sensor's rotation noise and the yaw model's), the
   other entries left as they are.
@@ -33,7 +35,7 @@ from ..scenario import MachineConfig, SensorConfig
 from ..sensing.sensors import CAMERA_ACCURACY_FILE
 from .accuracy import camera_sensor_on, format_rows
 
-__all__ = ["cramer_rao", "angle_accuracy", "moving_accuracy", "tilt_shift", "write_angle_accuracy",
+__all__ = ["cramer_rao", "angle_accuracy", "moving_accuracy", "tilt_shift", "star_bias", "write_angle_accuracy",
            "stand_off_m", "main"]
 
 
@@ -165,6 +167,53 @@ def tilt_shift(angles_urad=(-60.0, -30.0, 30.0, 60.0), poses: int = 12, frames: 
     return rows
 
 
+def star_bias(steps: int = 6, frames: int = 48, seed: int = 0) -> list[dict]:
+    """What the star's per-pose error depends on: each pose's mean error over ``frames``
+    frames (the camera's noise on: with it off, the camera's own 8-bit quantisation is not
+    dithered and gives errors a real, noisy frame does not have), over five scans:
+
+    - **the LCD's phase**: camera and target moved together over one LCD pixel (the panel
+      redraws the 8-bit star at each sub-pixel position), along x at y home and at y 13 mm,
+      along y at x home and y -20 mm;
+    - **the camera's phase**: the camera moved over one camera pixel, the picture held;
+    - **the yaw**: -100 .. 100 urad at home.
+
+    Returns one row per scan: each pose's mean error (urad), the standard error of one such
+    mean (the frames' noise), the RMS of the means and what of it the noise does not explain.
+    """
+    table, cam = _star_table(seed)
+    lcd, px = cam.display.pitch_m, cam.calibration.scale_um_per_px * 1e-6
+    refresh = [0]
+
+    def error(q, yaw=0.0, redraw=True):
+        table.place(np.asarray(q, dtype=float), {"x_yaw": yaw})
+        truth = table.true_position_m()
+        refresh[0] += redraw              # a new refresh instant: the panel draws the target where it is now
+        e = []
+        for _ in range(frames):
+            cam.measure(table.data, float(refresh[0]), truth)
+            e.append((cam.last_theta_rad - table.true_yaw_rad()) * 1e6)
+        return float(np.mean(e)), float(np.std(e, ddof=1) / math.sqrt(frames))
+
+    f = np.arange(steps) / steps
+    scans = [("LCD phase along x, y at home", [error((v * lcd, 0.0)) for v in f]),
+             ("LCD phase along x, y 13 mm", [error((v * lcd, 0.013)) for v in f]),
+             ("LCD phase along y, x at home, y -20 mm", [error((0.0, -0.02 + v * lcd)) for v in f])]
+    error((0.013, 0.013))                 # the picture drawn there, then held
+    scans.append(("camera phase along y, picture held at (13, 13) mm",
+                  [error((0.013, 0.013 + v * px), redraw=False) for v in f]))
+    scans.append(("yaw -100 .. 100 urad at home", [error((0.0, 0.0), y * 1e-6) for y in np.linspace(-100, 100, steps)]))
+    cam.close()
+    rows = []
+    for name, got in scans:
+        m, se = np.array([a for a, _ in got]), float(np.sqrt(np.mean(np.square([b for _, b in got]))))
+        spread = float(np.std(m, ddof=1))
+        beyond = math.sqrt(max(spread ** 2 - se ** 2, 0.0))
+        rows.append({"scan": name, "error_urad": " ".join(f"{v:+.1f}" for v in m), "+-_urad": round(se, 2),
+                     "spread_urad": round(spread, 2), "beyond_noise_urad": round(beyond, 2)})
+    return rows
+
+
 def write_angle_accuracy(path: Path | None = None, **kwargs) -> dict:
     """Measure the yaw's per-frame accuracy (:func:`angle_accuracy`) and write it into
     ``camera_accuracy.json`` as ``angle_sigma_urad`` (the other entries are kept)."""
@@ -182,7 +231,7 @@ def main(argv=None) -> int:
     """``python -m twin.analyses.angles [--quick] [--write] [--only ...]``."""
     ap = argparse.ArgumentParser(prog="python -m twin.analyses.angles", description=main.__doc__)
     ap.add_argument("--quick", action="store_true", help="fewer poses and frames (a smoke run)")
-    ap.add_argument("--only", choices=("static", "moving", "tilt"), action="append")
+    ap.add_argument("--only", choices=("static", "moving", "tilt", "bias"), action="append")
     ap.add_argument("--write", action="store_true", help=f"write angle_sigma_urad into {CAMERA_ACCURACY_FILE.name}")
     a = ap.parse_args(argv)
     poses, frames = (6, 4) if a.quick else (20, 8)
@@ -191,7 +240,7 @@ def main(argv=None) -> int:
         print(f"camera yaw accuracy {acc['rms_urad']:.2f} urad per frame (bound {acc['crb_urad']:.2f}) "
               f"-> {CAMERA_ACCURACY_FILE}")
         return 0
-    only = set(a.only or ("static", "moving", "tilt"))
+    only = set(a.only or ("static", "moving", "tilt", "bias"))
     if "static" in only:
         print("the star target, static, per frame (rendered camera, 640 x 480, 2 DN read noise, shot noise):")
         print(format_rows([angle_accuracy(n_poses=poses, frames=frames)]))
@@ -202,6 +251,10 @@ def main(argv=None) -> int:
         print("\na tilt's apparent shift in the rendered camera against stand-off x angle "
               f"(stand-off {stand_off_m(XYTable()) * 1e3:.1f} mm):")
         print(format_rows(tilt_shift(poses=4 if a.quick else 12)))
+    if "bias" in only:
+        print("\nthe star's error per pose (the mean of 48 frames) over the LCD's sub-pixel phase, the camera's and "
+              "the yaw:")
+        print(format_rows(star_bias(frames=16 if a.quick else 48)))
     return 0
 
 

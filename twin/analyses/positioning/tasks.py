@@ -15,7 +15,7 @@ from pathlib import Path
 from ...paths import atomic_write_text
 from ...progress import cycle_progress, progress_bar
 from ...sim.safety import check_scenario
-from .plots import plot_positioning
+from .plots import plot_angles, plot_positioning
 from .report import evaluate_axis, injected_values, write_csv
 from .runs import instrument_scenario, positioning_scenario
 
@@ -87,7 +87,7 @@ def execute(tasks: list, pool, then=None) -> list:
 
 def positioning_document(s, setups, plans: dict, results: dict, wall_s: float) -> dict:
     """``positioning.json`` (:mod:`~twin.analyses.positioning.report`) of ``results[setup][axis]``."""
-    setup_docs = {name: {"axes": {a: evaluate_axis(plans[a], results[name][a]) for a in plans}} for name in setups}
+    setup_docs = {name: {"axes": {a: evaluate_axis(plans[a], results[name][a], s.machine) for a in plans}} for name in setups}
     first = results[setups[0]][next(iter(plans))]
     timing = {name: {a: {"simulated_s": round(results[name][a]["simulated_s"], 3),
                          "wall_s": round(results[name][a]["wall_s"], 3)} for a in plans} for name in setups}
@@ -102,7 +102,8 @@ def write_positioning(doc: dict, results: dict, plans: dict, out: Path) -> list[
     """``positioning.json``, ``positioning.csv`` and the plots; returns the plot paths."""
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "positioning.json", json.dumps(doc, indent=2) + "\n")
-    write_csv({name: {a: (plans[a], results[name][a]) for a in plans} for name in results}, out / "positioning.csv")
+    write_csv({name: {a: (plans[a], results[name][a]) for a in plans} for name in results}, out / "positioning.csv",
+              angles="angles_urad" in doc["injected"])
     plots = []
     for i, (name, rec) in enumerate(doc["setups"].items()):
         for a, axis_doc in rec["axes"].items():
@@ -112,4 +113,9 @@ def write_positioning(doc: dict, results: dict, plans: dict, out: Path) -> list[
             plot_positioning(plans[a], results[name][a], axis_doc, path,
                              f"ISO 230-2 positioning test of {a}: {doc['test']['scenario']}, {name}")
             plots.append(path)
+            if axis_doc.get("angles"):
+                path = path.with_name(path.stem + "-angles.png")
+                plot_angles(plans[a], results[name][a], axis_doc["angles"], path,
+                            f"angles in the positioning test of {a}: {doc['test']['scenario']}, {name}")
+                plots.append(path)
     return plots
