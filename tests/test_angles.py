@@ -241,3 +241,76 @@ def test_fusion_learns_the_yaw_in_its_map():
     assert yaw["learned_rms_error_urad"] < min(1.5, 0.3 * yaw["true_spread_urad"])
     assert "yaw_map" not in ignored["fusion"]
     assert measured["rms_planar_error_um"] < 0.6 * ignored["rms_planar_error_um"]      # 0.17 against 0.33
+
+
+def test_star_is_drawn_at_a_new_phase_every_refresh():
+    """The star's panel draws it within half a pixel of where it is commanded, at a phase of
+    its own each refresh (the same for the same refresh), and shows where it drew it; the
+    disc's panel draws it where it is commanded (its figures were measured so)."""
+    from twin.sensing.display import LCDDisplay
+    model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+    star, disc = LCDDisplay(model, target="star"), LCDDisplay(model)
+    q = np.array([0.002, -0.001])
+    shown = np.array([star.latch(n / star.refresh_hz, q) for n in range(40)])
+    px = np.linalg.solve(star.pixel_axes_m, (shown - q).T).T            # in LCD pixels
+    assert np.all(np.abs(px) <= 0.5) and np.std(px[:, 0]) > 0.2 and np.std(px[:, 1]) > 0.2
+    np.testing.assert_array_equal(LCDDisplay(model, target="star").latch(3 / star.refresh_hz, q), shown[3])
+    np.testing.assert_array_equal(disc.latch(0.5, q), q)
+
+
+@pytest.mark.rendering
+def test_the_dither_leaves_no_turn_at_a_dwelling_pose():
+    """At poses held for 16 frames, the star drawn at its one phase keeps a turn of its own
+    (the panel's 8-bit rounding: ~6 urad RMS over the poses' means); drawn at a new phase
+    every refresh the poses' means are the frames' noise (~2.3 urad for 16 frames of ~9)."""
+    from twin.analyses.angles import _star_table
+    table, cam = _star_table(0)
+    try:
+        rng = np.random.default_rng(5)
+        poses = rng.uniform(-0.02, 0.02, (6, 2))
+        rms = {}
+        for dither in (0.0, 1.0):
+            cam.display.dither_px = dither
+            means, t = [], 0.0
+            for q in poses:
+                table.place(q, {"x_yaw": 0.0})
+                e = []
+                for _ in range(16):
+                    t += 0.1
+                    cam.measure_shown(table.data, cam.display.latch(t, q))
+                    e.append(cam.last_theta_rad - table.true_yaw_rad())
+                means.append(np.mean(e) * 1e6)
+            rms[dither] = float(np.sqrt(np.mean(np.square(means))))
+        assert rms[1.0] < 3.5 < 4.5 < rms[0.0]
+    finally:
+        cam.close()
+
+
+def test_a_tables_yaw_is_the_encoder_paths_and_seeds_its_map(tmp_path):
+    """twin calibrate with the star measures the yaw into compensation.json; the encoder path
+    with that table (learning nothing) turns its tool by it: the map's yaw is the table's
+    inside the measured span, and the tool nearer than with the rotation ignored."""
+    import json
+
+    import twin
+    from twin.cli import main
+    from twin.control.compensation import CompensationTable
+    keys = ["--set", "machine.yaw_urad=[40,25]", "--set", "machine.tool_offset_mm=[40,30,0]",
+            "--set", "sensor.kind='emulated'", "--set", "sensor.target='star'", "--set", "sensor.roi_px=0"]
+    assert main(["calibrate", "as-built", *keys, "--out", str(tmp_path / "cal")]) == 0
+    path = tmp_path / "cal" / "compensation.json"
+    table = CompensationTable.from_dict(json.loads(path.read_text()))
+    assert table.yaw is not None
+    common = {"run": {"duration_s": 12.0, "warmup_s": 4.0}, "sensor": {"kind": "encoder"},
+              "machine": {"yaw_urad": [40.0, 25.0], "tool_offset_mm": [40.0, 30.0, 0.0]},
+              "controller": {"kind": "pi", "path_prediction": "zoh", "corrector_gain": 0.0, "compensation": str(path)}}
+    turned = twin.run("as-built", **common).metrics
+    ignored = twin.run("as-built", **{**common, "controller": {**common["controller"], "rotation": "ignore"}}).metrics
+    yaw = turned["fusion"]["yaw_map"]
+    assert yaw["rotations_used"] == 0 and "yaw_map" not in ignored["fusion"]
+    x0, y0, _, bx, by = table.yaw
+    (lo_x, hi_x), (lo_y, hi_y) = table.measured_m
+    assert yaw["slope_urad_per_100mm"]["x"] == pytest.approx(bx * 1e5, abs=3.0)
+    assert yaw["slope_urad_per_100mm"]["y"] == pytest.approx(by * 1e5, abs=3.0)
+    assert yaw["at_tool_home_urad"] == pytest.approx(table.yaw_rad((0.0, 0.0)) * 1e6, abs=2.0)
+    assert turned["rms_planar_error_um"] < 0.6 * ignored["rms_planar_error_um"]

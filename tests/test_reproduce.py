@@ -277,7 +277,8 @@ def test_the_prototypes_runs_do_not_depend_on_the_seed():
 
 def test_the_prototype_holds_the_rise_with_delay_and_interval_beyond_its_scatter():
     """Table 5-3 on the prototype over two seeds, briefly (6 s): each step of delay + interval
-    raises the error by more than the seeds' scatter, as on the hardware (17 -> 101 um)."""
+    raises the error as on the hardware (17 -> 101 um), every ordering [holds] against the
+    hardware's scatter (the seeds' is none at the rule's fit: no noise, no breakaway)."""
     res = reproduce(["5-3"], out_dir=None, workers=1, duration_s=6.0, progress=False, source="hw", seeds=2)
     assert [j["verdict"] for j in res.orderings] == ["holds"] * 5
     ours = sorted((r["delay_ms"], r["ours_um"]) for r in res.rows)

@@ -80,9 +80,11 @@ def angle_accuracy(n_poses: int = 20, frames: int = 8, seed: int = 0, span_mm: f
         table.place(q, {"x_yaw": yaw})
         truth, true_yaw = table.true_position_m(), table.true_yaw_rad()
         pose = []
-        for _ in range(frames):
+        for f in range(frames):
             t0 = time.perf_counter()
-            pos, ok, _, det = cam.measure(table.data, float(i), truth)     # a refresh per pose
+            # the frames at 10 Hz, each at a refresh of its own (the star's panel draws it at a
+            # new sub-pixel phase each: docs/angles.md)
+            pos, ok, _, det = cam.measure(table.data, i + 0.1 * f, truth)
             cost += time.perf_counter() - t0
             if ok and math.isfinite(cam.last_theta_rad):
                 pose.append(cam.last_theta_rad - true_yaw)
@@ -182,6 +184,7 @@ def star_bias(steps: int = 6, frames: int = 48, seed: int = 0) -> list[dict]:
     mean (the frames' noise), the RMS of the means and what of it the noise does not explain.
     """
     table, cam = _star_table(seed)
+    cam.display.dither_px = 0.0           # the star drawn where it is put: each phase's own turn
     lcd, px = cam.display.pitch_m, cam.calibration.scale_um_per_px * 1e-6
     refresh = [0]
 

@@ -97,7 +97,8 @@ def plot_compare(rows, path: Path) -> float:
         _radial_panel(ax_path, rows)
         ax_key = fig.add_subplot(grid[1, 0])
         ax_key.axis("off")
-        key = ax_key.legend(*ax_path.get_legend_handles_labels(), fontsize=6.5, loc="center", ncol=1, frameon=False)
+        handles, labels = ax_path.get_legend_handles_labels()
+        key = ax_key.legend(handles, labels, fontsize=6.5, loc="center", ncol=-(-len(labels) // 11), frameon=False)
         key.set_in_layout(False)          # sized to the column, not the column to it
     else:
         ax_path = fig.add_subplot(grid[:, 0])

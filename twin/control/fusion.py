@@ -287,8 +287,9 @@ class FusionController:
         return out
 
     def _estimate_now(self, q: list[float], c: int) -> list[float]:
-        """y_hat of an earlier cycle c with the map as it stands: its drift taken back to c
-        at the learned rates, the lost motion along the plan as the loop applies it."""
+        """y_hat of an earlier cycle c with the map as it stands, at the camera (the yaw's
+        turn of the tool left out, as the frames it is compared with leave it): its drift taken
+        back to c at the learned rates, the lost motion along the plan as the loop applies it."""
         out = []
         plan = self.reversal.plan.direction
         for i, f in enumerate(self.filters):
@@ -374,6 +375,8 @@ class FusionController:
         self._slopes = (own_x, cross_x, own_y, cross_y)
         if self._yaw_tables is not None:
             # the tool turned about the camera by the yaw where the carriages are: (R - I) d
+            # (its slope is left out of the feedforward's: |d| dtheta/dq is 2e-5 for a yaw of
+            # 40 urad per 100 mm, 2e-4 for a 10 urad cyclic yaw of 20 mm period)
             a, tx, rx, ty, ry = self._yaw_tables
             (i, w), (j, v) = at_x, at_y
             theta = a + tx[i] + w * rx[i] + ty[j] + v * ry[j]

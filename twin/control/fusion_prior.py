@@ -148,7 +148,8 @@ class FusionPrior:
 def smooth_table_covariance(knots, slope_sigma: float, curvature_sigma_per_m: float) -> np.ndarray:
     """Covariance of a table (home knot left out) that is zero at home, with a slope at home
     ~ N(0, slope_sigma^2) shared by both sides, and on each side a slope that random-walks by
-    N(0, curvature_sigma^2 h) per knot spacing h: the table integrates the slope."""
+    N(0, curvature_sigma^2 h^3) per knot spacing h (``curvature_sigma_per_m`` in these units:
+    the map's 0.2 is a slope change of 2.5e-5 a 2.5 mm step): the table integrates the slope."""
     h = knots.spacing_m
     steps = np.delete(np.arange(knots.count) - knots.home, knots.home)
     n_side = int(np.max(np.abs(steps)))

@@ -70,10 +70,11 @@ class YawModel:
         The map's knots per axis: the yaw is then ``a + Y_x(q_x) + Y_y(q_y)``, tables zero at
         home, piecewise linear, held beyond the end knots (as the map's tables are).  Without:
         linear in position.
-    curvature_rad_per_m_sqrt_m : float or tuple of float
+    curvature : float or tuple of float
         With knots, how far a table's slope may bend (the map prior's random walk of the slope
-        along the axis, :func:`~twin.control.fusion_prior.smooth_table_covariance`, in its
-        units).  Several values are several hypotheses, all updated with every rotation; the
+        along the axis, in :func:`~twin.control.fusion_prior.smooth_table_covariance`'s units:
+        1 is a slope change of 1.25e-4 rad/m a 2.5 mm step, so the hypotheses are made for
+        the map's default knot spacing, ``controller.map_spacing_mm``).  Several values are several hypotheses, all updated with every rotation; the
         one with the most evidence (the product of its predictive densities of the rotations
         so far) is the model's.  The default (1, 10): a yaw nearly linear over the path, or
         one that bends within a few millimetres (a rail's bolt pitch), since no single
@@ -101,18 +102,18 @@ class YawModel:
     """
 
     def __init__(self, sigma_rad: float, prior_rad: float = 1e-3, prior_slope_rad_per_m: float = 1e-3,
-                 gate_sigma: float = 5.0, knots=None, curvature_rad_per_m_sqrt_m=(1.0, 10.0),
+                 gate_sigma: float = 5.0, knots=None, curvature=(1.0, 10.0),
                  knot_sigma_rad=(0.5e-6, 0.3e-6)):
         self.sigma2 = float(sigma_rad) ** 2
         self.gate_sigma = float(gate_sigma)
         self.knots = None if knots is None else tuple(knots)
         #: the hypotheses' curvatures (None: linear)
-        self.curvatures = None if knots is None else tuple(float(c) for c in np.atleast_1d(curvature_rad_per_m_sqrt_m))
+        self.curvatures = None if knots is None else tuple(float(c) for c in np.atleast_1d(curvature))
         if self.knots is None:
             priors = [np.diag([prior_rad ** 2, prior_slope_rad_per_m ** 2, prior_slope_rad_per_m ** 2])]
         else:
             from .fusion_prior import smooth_table_covariance  # noqa: PLC0415  (one prior for every table)
-            curvatures = np.atleast_1d(curvature_rad_per_m_sqrt_m).astype(float)
+            curvatures = np.atleast_1d(curvature).astype(float)
             sigmas = np.broadcast_to(np.atleast_1d(knot_sigma_rad).astype(float), curvatures.shape)
             priors = []
             for c, k_sigma in zip(curvatures, sigmas):
@@ -126,6 +127,7 @@ class YawModel:
                 priors.append(p)
             self._off_home = tuple(np.delete(np.arange(k.count), k.home) for k in self.knots)
         self._priors = [(np.zeros(len(p)), p) for p in priors]
+        self._seeded_origin = None
         self.reset()
 
     def reset(self) -> None:
@@ -133,8 +135,9 @@ class YawModel:
         self._covs = [p.copy() for _, p in self._priors]
         self.log_evidence = np.zeros(len(self._priors))
         self.best = 0
-        # linear: positions are taken from the first one seen (conditioning); knots: from home
-        self.origin = None if self.knots is None else (0.0, 0.0)
+        # linear: positions are taken from the first one seen (conditioning) or the seeded
+        # prior's; knots: from home
+        self.origin = (0.0, 0.0) if self.knots is not None else self._seeded_origin
         self.used = 0
         self.rejected = 0
 
@@ -153,23 +156,24 @@ class YawModel:
         (kx, ky), (ox, oy) = self.knots, self._off_home
         return np.concatenate(([1.0], kx.hats(float(q[0]))[ox], ky.hats(float(q[1]))[oy]))
 
-    def condition(self, positions_m, theta_rad, sigma_rad: float) -> None:
-        """Take ``theta_rad`` at each of ``positions_m`` as known to ``sigma_rad`` and make that
-        the prior (a compensation table's yaw where it measured: what a reset returns to)."""
+    def condition(self, positions_m, theta_rad, sigma_rad) -> None:
+        """Take ``theta_rad`` at each of ``positions_m`` as known to ``sigma_rad`` (one, or one
+        each) and make that the prior (a compensation table's yaw where it measured: what a
+        reset returns to, the linear model's origin with it)."""
         if self.origin is None:
             self.origin = (float(positions_m[0][0]), float(positions_m[0][1]))
+        self._seeded_origin = self.origin
         h = np.array([self._row(q) for q in positions_m])
+        noise = np.diag(np.broadcast_to(np.square(np.asarray(sigma_rad, dtype=float)), (len(h),)))
         priors = []
         for mean, cov in zip(self._means, self._covs):
-            s = h @ cov @ h.T + sigma_rad ** 2 * np.eye(len(h))
+            s = h @ cov @ h.T + noise
             gain = np.linalg.solve(s, h @ cov).T
             mean = mean + gain @ (np.asarray(theta_rad, dtype=float) - h @ mean)
             cov = cov - gain @ h @ cov
             priors.append((mean, 0.5 * (cov + cov.T)))
         self._priors = priors
-        origin = self.origin
         self.reset()
-        self.origin = origin
 
     def update(self, q_m, theta_rad: float) -> bool:
         """Take one measured rotation at encoder position ``q_m``; False if gated out (by the

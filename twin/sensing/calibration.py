@@ -239,29 +239,41 @@ def calibrate(display: LCDDisplay, camera: TableCamera, detector: TargetDetector
     )
 
 
-#: frames averaged for the star's reference orientation (its noise is a yaw offset for good)
-STAR_REFERENCE_FRAMES = 32
+#: frames averaged for the star's reference orientation at each drawn phase (the mean's noise
+#: is a yaw offset for good: 64 phases x 16 frames of ~9 urad, 0.3 urad)
+STAR_REFERENCE_FRAMES = 16
+#: the drawn star's sub-pixel phases, per axis, its reference orientation is the mean over.  An
+#: 8-bit panel rounds the star drawn at each phase differently, and the rounding turns it by a
+#: few urad that change erratically with the phase (the panel draws it at a new phase every
+#: refresh, :data:`~twin.sensing.display.DITHER_PX`): one phase's turn would be a yaw offset
+STAR_PHASES = 8
 
 
 def _star_reference(display, camera, detector, data, cam_xy) -> tuple[float, float]:
-    """(orientation rad, harmonic size) of the star at the field's centre, the mean of
-    :data:`STAR_REFERENCE_FRAMES` frames (the camera at home: yaw zero by definition)."""
-    from .rotation import disc_window  # noqa: PLC0415
+    """(orientation rad, harmonic size) of the star at the field's centre (the camera at home:
+    yaw zero by definition), the mean over the star drawn at :data:`STAR_PHASES`^2 sub-pixel
+    phases, :data:`STAR_REFERENCE_FRAMES` frames each."""
+    from .rotation import disc_window, wrap_sector  # noqa: PLC0415
 
     star = detector.star
-    display.show(cam_xy)
-    display.sync(camera.context)
-    clean = camera.irradiance(data)
+    centre_px = np.floor(display.display_to_pixel(cam_xy))
     angles, sizes = [], []
-    for _ in range(STAR_REFERENCE_FRAMES):
-        frame = camera.expose(clean)
-        x0, y0, x1, y1 = disc_window(frame.shape, camera.principal_px, detector.star_window_px)
-        det = detector.detect(frame[y0:y1, x0:x1])
-        if not det.valid:
-            raise ValueError(f"calibration: the star's disc was not found at the field's centre ({det.reason})")
-        a, size = star.measure(frame.astype(np.float32), (det.u + x0, det.v + y0))
-        angles.append(a)
-        sizes.append(size)
+    for i in range(STAR_PHASES):
+        for j in range(STAR_PHASES):
+            display.show(display.pixel_to_display(centre_px + np.array([i, j], dtype=float) / STAR_PHASES))
+            display.sync(camera.context)
+            clean = camera.irradiance(data)
+            for _ in range(STAR_REFERENCE_FRAMES):
+                frame = camera.expose(clean)
+                x0, y0, x1, y1 = disc_window(frame.shape, camera.principal_px, detector.star_window_px)
+                det = detector.detect(frame[y0:y1, x0:x1])
+                if not det.valid:
+                    raise ValueError(f"calibration: the star's disc was not found at the field's centre ({det.reason})")
+                a, size = star.measure(frame.astype(np.float32), (det.u + x0, det.v + y0))
+                angles.append(a)
+                sizes.append(size)
+    # within one sector about the first (a star near a sector's edge would wrap)
+    angles = [angles[0] + wrap_sector(a - angles[0], star.spokes) for a in angles]
     return float(np.mean(angles)), float(np.mean(sizes))
 
 
@@ -282,6 +294,7 @@ def calibration_key(model: mujoco.MjModel, camera: TableCamera, display: LCDDisp
         "optics": [camera.defocus_px, camera.distortion_k1, camera.read_noise_dn, camera.shot_noise,
                    camera.full_well_e],
         "target": [display.target, display.radius_px], "margin": detector.margin_px,
+        **({"star": [STAR_PHASES, STAR_REFERENCE_FRAMES]} if display.target == "star" else {}),
         "method": detector.method,
         "frames": frames_per_pose,
     }

@@ -62,6 +62,14 @@ STAR_SPOKES = 24
 STAR_INNER_PX = 16.0
 STAR_OUTER_PX = 23.0
 
+#: how far each refresh draws a target from where it is commanded, uniform over the square (LCD
+#: pixels), per shape.  An 8-bit panel rounds a target drawn at each sub-pixel phase
+#: differently: the star's 24 spokes read turned by a few urad (up to ~18) that change erratically
+#: with the phase, ~0.03 px, and stay while the target dwells, so no averaging of frames at a pose
+#: removes them (docs/angles.md).  Drawn at a new phase every refresh, the turn is noise that the
+#: frames average.  The disc keeps its phase (its figures, measured so, stay what they were).
+DITHER_PX = {"star": 1.0}
+DITHER_SEED = 20111
 #: Gaussian anti-aliasing pre-filter of the drawn edges, in LCD pixels (see module doc).
 EDGE_SIGMA_PX = 0.7
 #: ring width and cross arm half-width, as fractions of the target radius
@@ -144,7 +152,7 @@ class LCDDisplay:
 
     def __init__(self, model: mujoco.MjModel, target: str = "disc", target_radius_px: float = 6.0,
                  refresh_hz: float = 60.0, texture: str = "lcd_texture", geom: str = "lcd_screen",
-                 level: float = 1.0):
+                 level: float = 1.0, dither_px: float | None = None):
         if target not in TARGET_SHAPES:
             raise ValueError(f"target shape {target!r}: allowed {', '.join(TARGET_SHAPES)}")
         self.model = model
@@ -187,6 +195,10 @@ class LCDDisplay:
         self._changed = None       # (r0, r1, c0, c1) changed since the last upload; None: all
         self._uploaded_to = None   # the MjrContext of the last upload
         self.partial_upload = False
+        #: each refresh draws the target this far (LCD pixels, uniform over the square) from
+        #: where it is commanded; what the panel shows is where it was drawn (default: the star
+        #: one pixel, the others none; :data:`DITHER_PX`)
+        self.dither_px = DITHER_PX.get(target, 0.0) if dither_px is None else float(dither_px)
         self.uploads = 0
         self.redraws = 0
         self.clear()
@@ -296,6 +308,10 @@ class LCDDisplay:
             t_ref = n / self.refresh_hz
             pos = commanded(t_ref) if callable(commanded) else commanded
             self._latched_m = np.array(pos, dtype=float).reshape(-1, 2)[0]
+            if self.dither_px > 0.0:
+                # a sub-pixel phase of its own at every refresh, the same for a given refresh
+                u = np.random.default_rng([DITHER_SEED, n]).random(2) - 0.5
+                self._latched_m = self._latched_m + self._a @ (self.dither_px * u)
             self._latched_refresh = n
         return self._latched_m
 

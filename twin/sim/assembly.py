@@ -300,7 +300,8 @@ def with_tool_pose(s: Scenario, controller, reference: np.ndarray):
     if not learns and table_yaw is None:
         if rotation == "measured":
             raise UsageError("controller.rotation = 'measured' needs a rotation: sensor.target = 'star' (a camera "
-                             "or emulated sensor), or a compensation table measured with one")
+                             "or emulated sensor) for a controller that learns from vision, or a compensation table "
+                             "measured with one (the encoder path learns nothing from vision)")
         return controller
     from ..control.tool_pose import ToolPoseCorrection, YawModel  # noqa: PLC0415
     from ..sensing.sensors import camera_angle_accuracy_urad  # noqa: PLC0415
@@ -308,16 +309,15 @@ def with_tool_pose(s: Scenario, controller, reference: np.ndarray):
     if fusion:
         yaw = YawModel(sigma, knots=controller.map.knots)
         if table_yaw is not None:
-            # the table's yaw as measurements of the map's yaw at its knots where it measured
-            # (its offset and slopes from the pass's frames: ~1 urad at a knot)
-            # (along a line of each axis's knots through the middle of where it measured)
+            # the table's yaw where it measured, as a pass of vision knows it: its value at the
+            # middle to 1 urad, its slope along each axis to 5 urad per 100 mm (the ends of the
+            # measured span; 200 frames of ~9 urad over a 20 mm circle)
             (x0, x1), (y0, y1) = table.measured_m
-            kx, ky = controller.map.knots
-            xs = [x for x in kx.positions_m if x0 - 1e-9 <= x <= x1 + 1e-9]
-            ys = [y for y in ky.positions_m if y0 - 1e-9 <= y <= y1 + 1e-9]
-            at = [(x, 0.5 * (y0 + y1)) for x in xs] + [(0.5 * (x0 + x1), y) for y in ys] if xs and ys else []
-            if at:
-                yaw.condition(at, [table_yaw(q) for q in at], 1e-6)
+            xc, yc = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+            at = [(xc, yc), (x0, yc), (x1, yc), (xc, y0), (xc, y1)]
+            ends = [5e-5 * (x1 - x0) / np.sqrt(2.0)] * 2 + [5e-5 * (y1 - y0) / np.sqrt(2.0)] * 2
+            if min(x1 - x0, y1 - y0) > 0.0:
+                yaw.condition(at, [table_yaw(q) for q in at], [1e-6] + [max(e, 0.2e-6) for e in ends])
         controller.turn_tool(offset, yaw)
         return controller
     yaw = YawModel(sigma, knots=fusion_knots(reference, s.controller.map_spacing_mm * 1e-3)) if vision else None

@@ -108,7 +108,7 @@ def angular_figures(plan, readings: dict, machine) -> dict | None:
     per_target = {k: np.column_stack([_per_target(plan, v[:, 0]), _per_target(plan, v[:, 1])]) for k, v in abbe.items()}
     per_target["injected"] = injected_abbe
     axis = plan.axis
-    out = {"tool_offset_mm": [float(v) for v in machine.tool_offset_mm], "carriage_home_mm": (home * 1e3).tolist(),
+    out = {"tool_offset_mm": [float(v) for v in machine.tool_offset_mm], "tool_home_mm": (home * 1e3).tolist(),
            "per_target": {"P_mm": plan.targets_mm.tolist(), "carriage_mm": q_mm.tolist(),
                           **{f"yaw_{k}_urad": _list(v, 1e6, 3) for k, v in yaw.items()},
                           **{f"abbe_{k}_along_um": _list(v[:, i], 1e6) for k, v in per_target.items()},

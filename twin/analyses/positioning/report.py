@@ -8,7 +8,7 @@
                      "camera_vs_truth": {FIGURE: camera - truth, ..., "agrees": bool},
                      "per_target": {P_mm, INSTRUMENT: {mean_up_um, mean_down_um, s_up_um, s_down_um, B_um}},
                      "largest_motion_in_a_reading_um", "status", "simulated_s", "wall_s",
-                     "angles": {...}}},       where an angle is on or a rotation was measured
+                     "angles": {...}}},       where an angle is on
                                               (:mod:`~twin.analyses.positioning.angles`)
      "setups": {SETUP: {"axes": {...}}},        every set-up (``axes`` is the first one's)
      "injected": {...}}                         the scenario's machine errors
