@@ -78,7 +78,7 @@ class YawModel:
         one with the most evidence (the product of its predictive densities of the rotations
         so far) is the model's.  The default (1, 10): a yaw nearly linear over the path, or
         one that bends within a few millimetres (a rail's bolt pitch), since no single
-        value serves both: on the as-built circle, 600 frames of 9 urad, 1 learns a linear yaw
+        value serves both: on the as-built circle (emulated, 64 s, 600 frames of 9 urad), 1 learns a linear yaw
         to 0.54 urad RMS along the path and a 10 urad cyclic yaw of 20 mm period to 5.3, 10 the
         same to 0.94 and 0.96.
     knot_sigma_rad : float or tuple of float
