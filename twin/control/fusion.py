@@ -59,6 +59,11 @@ from .robust import RobustInnovations
 __all__ = ["FusionController", "FusionPrior"]
 
 
+def _rises(table: list[float]) -> list[float]:
+    """Each interval's rise of a table on knots, as the hot loop's interpolation takes it."""
+    return [b - a for a, b in zip(table, table[1:])]
+
+
 class FusionController:
     """PI on the encoders + the learned tool offset, with reversal compensation.
 
@@ -262,8 +267,7 @@ class FusionController:
     def _cache_yaw(self) -> None:
         yaw = self.yaw
         tx, ty = yaw.tables()
-        rises = [[t[m + 1] - t[m] for m in range(len(t) - 1)] for t in (tx, ty)]
-        self._yaw_tables = (float(yaw.mean[0]), tx, rises[0], ty, rises[1])
+        self._yaw_tables = (float(yaw.mean[0]), tx, _rises(tx), ty, _rises(ty))
 
     def _stop_or_restart(self, events) -> None:
         integral = self.pi.integral
@@ -314,11 +318,9 @@ class FusionController:
         start, width = self._cyclic.start, 2 * self._harmonics
         for i, (f, x) in enumerate(zip(self.filters, xs)):
             pitch, cross = (t.tolist() for t in self.map.tables(i, states[i][:n]))
-            # each interval's rise, as the interpolation would take it every cycle
-            rises = [[t[m + 1] - t[m] for m in range(len(t) - 1)] for t in (pitch, cross)]
             cyclic = x[start: start + width]
             self._tables.append((x[self.map.OFFSET], x[n], f.cycle or 0, x[self.map.SCALE], x[n + 1],
-                                 pitch, rises[0], cross, rises[1], cyclic if any(cyclic) else []))
+                                 pitch, _rises(pitch), cross, _rises(cross), cyclic if any(cyclic) else []))
         self._backlash = [max(0.0, x[j]) for x in xs]
         self._backlash_upper = [b + 3.0 * float(np.sqrt(f.p[j, j])) for b, f in zip(self._backlash, self.filters)]
         # the reversal learning learns from a pass only while the lost motion is known
