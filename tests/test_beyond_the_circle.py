@@ -216,3 +216,17 @@ def test_the_first_seconds_are_not_jumpy_while_the_cyclic_terms_are_unknown():
         return float(np.sqrt(np.mean(np.sum((r.reference_m - r.true_m)[window] ** 2, axis=1)))) * 1e6
     with_terms, without = start_rms_um(2), start_rms_um(0)
     assert with_terms < 1.0 and with_terms < 1.5 * without + 0.1, (with_terms, without)
+
+
+def test_the_second_axis_reverses_on_the_play_the_first_learned():
+    """On as-built X reverses first (5 s) and Y at 10 s, inside a blackout: with nothing to go
+    on, Y's first reversal used to run at no play at all (its 20 um as error for the second the
+    vision was lost); lent X's learned play it is driven through at about the right width."""
+    def y_rms_um(spread: float) -> float:
+        s = load_scenario("as-built", [EMULATED, FUSION, "run.duration_s=11.5", "run.warmup_s=0.5",
+                                       "sensor.blackouts=[[9.8, 11.0]]", f"controller.play_spread={spread}"])
+        r = simulate(s)
+        window = (r.t_s >= 9.8) & (r.t_s < 11.0)
+        return float(np.sqrt(np.mean((r.reference_m - r.true_m)[window, 1] ** 2))) * 1e6
+    lent, alone = y_rms_um(0.3), y_rms_um(0.0)
+    assert alone > 8.0 and lent < 0.2 * alone, (lent, alone)

@@ -227,6 +227,9 @@ class ControllerConfig:
     reversal_learning_v_per_mm: float = _f(2.0, 0.0, 100.0, "reversal compensation: learning gain per pass "
                                            "(0 = off; off under pass_learning, which learns the whole pass)")
     cyclic_harmonics: int = _f(2, 0, 6, "fusion: harmonics of the screws' cyclic error in the map (0 = none)")
+    play_spread: float = _f(0.3, 0.0, 10.0, "fusion: how far one axis' play may differ from the other's, a "
+                            "fraction of it: the first axis to reverse lends its learned play to the other "
+                            "until that one reverses (0 = each learns its own)")
     misfit_cap_um: float = _f(10.0, 0.0, 1000.0, "fusion: the largest vision/map misfit counted as noise")
     pass_learning: bool = field(default=False, metadata={"doc": "learn from pass to pass on a repeated path "
                                                                 "(fusion or compensation; twin.control.pass_learning)"})

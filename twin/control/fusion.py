@@ -100,6 +100,9 @@ class FusionController:
         (:mod:`~twin.control.robust`).
     pass_learning : PassLearning, optional
         Learning from pass to pass on a repeated path (:mod:`~twin.control.pass_learning`).
+    play_spread : float
+        How far one axis' play may differ from the other's (a fraction): the first axis to
+        reverse lends its learned play to the other (:class:`~twin.control.map_learning.MapLearning`).
     """
 
     #: screw turns the frames must have seen on an axis before its cyclic terms are applied
@@ -112,7 +115,7 @@ class FusionController:
                  drift_m_per_sqrt_s: float = 0.05e-6, gate_sigma: float = 5.0, learn_from_vision: bool = True,
                  drift_rate_sigma_m_s: float = 0.1e-6, drift_rate_change_m_s_per_sqrt_s: float = 2e-9,
                  horizon_cycles: int = 150, robust: RobustInnovations | None = None,
-                 pass_learning: PassLearning | None = None):
+                 pass_learning: PassLearning | None = None, play_spread: float = 0.3):
         self.pi = pi
         self.map = error_map
         self.reversal = reversal
@@ -159,7 +162,7 @@ class FusionController:
         life = max(int(round(2.0 / dt)), 10 * max(1, int(horizon_cycles) // 3))
         self.learning = MapLearning(error_map, prior, dt, measurement_sigma_m, drift_m_per_sqrt_s,
                                     drift_rate_sigma_m_s, drift_rate_change_m_s_per_sqrt_s, robust, self.history,
-                                    self.learn, life)
+                                    self.learn, life, play_spread)
         self.filters = self.learning.filters
         self.robust = robust
         self.yaw = None

@@ -17,7 +17,9 @@ has the statistics):
   and are taken: the machine is not what the map says;
 - three quarters of two seconds of frames refused are a **vision fault**: the map goes back
   to its last checkpoint (``CHECKPOINT_FRAMES`` frames taken in a row) and is held until
-  that many frames in a row agree with it again.
+  that many frames in a row agree with it again;
+- an axis that has not yet shown its play **borrows the other's** once that one is learned
+  (:meth:`MapLearning._lend_play`): both nuts of a table are of one make.
 """
 
 from __future__ import annotations
@@ -78,13 +80,19 @@ class MapLearning:
         False: the map stays at the prior (frames are still judged, for the pass learning).
     anchor_life_cycles : int
         How long a frame taken vouches for the next.
+    play_spread : float
+        How far one axis' play may differ from the other's, as a fraction of it (1-sigma); 0:
+        each axis learns its play on its own.
     """
 
     CHECKPOINT_FRAMES = 5
+    #: a play known to this (1-sigma) is learned: it may lend itself to the other axis
+    LEARNED_PLAY_M = 1e-6
 
     def __init__(self, error_map: ErrorMap, prior: FusionPrior, dt: float, measurement_sigma_m: float,
                  drift_m_per_sqrt_s: float, drift_rate_sigma_m_s: float, drift_rate_change_m_s_per_sqrt_s: float,
-                 robust: RobustInnovations, history: CycleHistory, learn: bool = True, anchor_life_cycles: int = 1000):
+                 robust: RobustInnovations, history: CycleHistory, learn: bool = True, anchor_life_cycles: int = 1000,
+                 play_spread: float = 0.3):
         self.map = error_map
         self.n = n = error_map.n_params
         self.r = float(measurement_sigma_m) ** 2
@@ -92,6 +100,7 @@ class MapLearning:
         self.history = history
         self.learn = bool(learn)
         self._anchor_life = int(anchor_life_cycles)
+        self.play_spread = float(play_spread)
         # the filter's state: the map's parameters and, last, the rates of drift of the
         # offset and of the thermal scale (the scale's as the offset's 50 mm from home)
         q = np.full(n + 2, (0.01 * drift_m_per_sqrt_s) ** 2)
@@ -230,7 +239,33 @@ class MapLearning:
             self._rolled_back = changed = True
         elif not robust.fault:
             self._rolled_back = False
+        if changed and self.play_spread > 0:
+            self._lend_play()
         return changed
+
+    def _lend_play(self) -> None:
+        """An axis whose play no frame has yet told apart from its offset (it has not reversed
+        under the camera) takes the other axis's learned play as a measurement of its own, once.
+
+        Both screws and nuts of a table are of one make and wear alike, so the first axis to
+        reverse says what the second's play is to within ``play_spread`` of it: the second's
+        first reversal is then driven through at about the right width, not at none (the
+        whole play as error until the late frames show it, and for as long as they are lost,
+        when a blackout falls on it).  Its own frames take over at its first reversal, the
+        lent value weighing no more than a frame or two of them.  Taken once: after it the
+        borrower's play is no longer at its prior (a roll-back to before it lends it again)."""
+        j = self.map.lost_motion_index
+        h = np.zeros(self.n + 2)
+        h[j] = 1.0
+        for lender, borrower in ((self.filters[0], self.filters[1]), (self.filters[1], self.filters[0])):
+            p_lend = float(lender.p[j, j])
+            if p_lend > self.LEARNED_PLAY_M ** 2 or borrower.p[j, j] < 0.25 * borrower.p0[j, j]:
+                continue
+            b = max(float(lender.x[j]), 0.0)
+            r = (self.play_spread * b) ** 2 + p_lend + self.r
+            nu, s = borrower.innovation(b, h, r)
+            borrower.correct(nu, s, h, r)
+            borrower.keep_nonnegative(j)
 
     def _agree(self, a, b) -> bool:
         """Whether two frames tell the same map: the difference of their innovations (at the

@@ -227,7 +227,7 @@ def build_fusion(s: Scenario, reference: np.ndarray, trajectory: Trajectory):
     controller = FusionController(pi, error_map, reversal, reference, dt, prior, vision_sigma_m(s),
                                   c.drift_um_per_sqrt_s * 1e-6, learn_from_vision=live,
                                   horizon_cycles=s.delay_cycles + 2 * s.interval, robust=robust,
-                                  pass_learning=passes)
+                                  pass_learning=passes, play_spread=c.play_spread)
     return controller, model
 
 
