@@ -230,3 +230,16 @@ def test_the_second_axis_reverses_on_the_play_the_first_learned():
         return float(np.sqrt(np.mean((r.reference_m - r.true_m)[window, 1] ** 2))) * 1e6
     lent, alone = y_rms_um(0.3), y_rms_um(0.0)
     assert alone > 8.0 and lent < 0.2 * alone, (lent, alone)
+
+
+def test_the_residual_surface_learns_what_no_table_of_one_axis_holds():
+    """The X carriage's cyclic yaw (50 urad, 20 mm period) turns the Y carriage above it about
+    the X carriage: the camera moves in x by the yaw at x times the arm at y, a function of
+    both positions that the pitch and cross tables cannot hold (counted as misfit, it cost
+    the fusion 0.28 against 0.09 um RMS in x).  The residual surface learns it; on a machine
+    without it the surface is not applied and changes nothing."""
+    def x_rms_um(*case):
+        return run("as-built", "run.duration_s=36", "run.warmup_s=22", FUSION, *case)["rms_axis_error_um"]["x"]
+    yaw = "machine.yaw_cyclic_urad=[50, 0]"
+    assert x_rms_um(yaw) < 0.6 * x_rms_um(yaw, "controller.residual_spacing_mm=0")
+    assert x_rms_um() == pytest.approx(x_rms_um("controller.residual_spacing_mm=0"), rel=0.1)

@@ -227,6 +227,9 @@ class ControllerConfig:
     reversal_learning_v_per_mm: float = _f(2.0, 0.0, 100.0, "reversal compensation: learning gain per pass "
                                            "(0 = off; off under pass_learning, which learns the whole pass)")
     cyclic_harmonics: int = _f(2, 0, 6, "fusion: harmonics of the screws' cyclic error in the map (0 = none)")
+    residual_spacing_mm: float = _f(5.0, 0.0, 1000.0, "fusion: knot spacing of the residual surface, what no "
+                                    "table of one axis holds (coarser on a large path: six intervals at most; "
+                                    "0 = none)")
     play_spread: float = _f(0.3, 0.0, 10.0, "fusion: how far one axis' play may differ from the other's, a "
                             "fraction of it: the first axis to reverse lends its learned play to the other "
                             "until that one reverses (0 = each learns its own)")

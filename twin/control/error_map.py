@@ -17,6 +17,10 @@ W_i(q_i)    cyclic error of the screw: sum over h = 1..H of s_ih sin(h w q_i) + 
             w = 2 pi / lead (a screw's runout, a wobbling nut: it repeats every turn, which
             no table with knots wider than a turn can hold; ISO 230-2 and ballbars see it,
             CNCs compensate it)
+R_i(q)      residual: what no table of one axis can hold, a smooth surface of both positions
+            (a carriage's yaw times the other carriage's Abbe arm), bilinear on a coarse
+            grid of knots, zero along both home lines (so it never trades with the offset
+            or a table there); optional
 b_i         lost motion (backlash): the carriage trails the nut by b/2 in the direction of
             motion; ``d_i`` in [-1, 1] says where it sits in the play (+1 pushed forward
             after a move in +, -1 after a move in -; see :class:`~twin.control.reversal.Play`)
@@ -124,9 +128,12 @@ class ErrorMap:
         H, the harmonics of the screw's cyclic error (0: none).
     lead_m : float
         The screw's lead: the cyclic error's period along the axis (both screws alike).
+    residual : (Knots, Knots), optional
+        The coarse grid of the residual surface R_i (x knots, y knots); None: no residual.
     """
 
-    def __init__(self, knots_x: Knots, knots_y: Knots, harmonics: int = 0, lead_m: float = 2e-3):
+    def __init__(self, knots_x: Knots, knots_y: Knots, harmonics: int = 0, lead_m: float = 2e-3,
+                 residual: tuple[Knots, Knots] | None = None):
         self.knots = (knots_x, knots_y)
         self.harmonics = int(harmonics)
         self.lead_m = float(lead_m)
@@ -138,10 +145,16 @@ class ErrorMap:
             n_self, n_other = self._n_table[axis], self._n_table[1 - axis]
             self._layout.append((2, 2 + n_self, 2 + n_self + n_other))
         self.cyclic_slice = slice(2 + nx + ny, 2 + nx + ny + 2 * self.harmonics)
-        self.n_params = 2 + nx + ny + 2 * self.harmonics + 1            # the same count for both axes
+        self.residual_knots = residual
+        rx, ry = (0, 0) if residual is None else (residual[0].count - 1, residual[1].count - 1)
+        self.residual_shape = (rx, ry)
+        self.residual_slice = slice(self.cyclic_slice.stop, self.cyclic_slice.stop + rx * ry)
+        self.n_params = self.residual_slice.stop + 1                     # the same count for both axes
         # which knots of each axis are parameters (all but home), as index arrays: the
         # filter's regressor and tables are made every frame, and np.delete/insert cost more
         self._off_home = tuple(np.delete(np.arange(k.count), k.home) for k in self.knots)
+        self._residual_off_home = (None if residual is None else
+                                   tuple(np.delete(np.arange(k.count), k.home) for k in residual))
 
     # -- layout -------------------------------------------------------------------------
 
@@ -167,7 +180,12 @@ class ErrorMap:
         pitch = [f"pitch@{q * 1e3:g}mm" for i, q in enumerate(own.positions_m) if i != own.home]
         cross = [f"cross({names[1 - axis]})@{q * 1e3:g}mm" for i, q in enumerate(other.positions_m) if i != other.home]
         cyclic = [f"cyclic {f} {h}/turn" for h in range(1, self.harmonics + 1) for f in ("sin", "cos")]
-        return ["offset", "scale"] + pitch + cross + cyclic + ["lost_motion"]
+        residual = []
+        if self.residual_knots is not None:
+            kx, ky = self.residual_knots
+            residual = [f"residual@({a * 1e3:g},{b * 1e3:g})mm" for i, a in enumerate(kx.positions_m) if i != kx.home
+                        for j, b in enumerate(ky.positions_m) if j != ky.home]
+        return ["offset", "scale"] + pitch + cross + cyclic + residual + ["lost_motion"]
 
     # -- the regressor ------------------------------------------------------------------
 
@@ -180,8 +198,23 @@ class ErrorMap:
         h[pitch] = self.knots[axis].hats(q_m[axis])[self._off_home[axis]]
         h[cross] = self.knots[1 - axis].hats(q_m[1 - axis])[self._off_home[1 - axis]]
         h[self.cyclic_slice] = self.cyclic_basis(q_m[axis])
+        if self.residual_knots is not None:
+            h[self.residual_slice] = self.residual_basis(q_m)
         h[self.lost_motion_index] = -0.5 * d
         return h
+
+    def residual_basis(self, q_m) -> np.ndarray:
+        """The residual surface's basis at (x, y): the products of the coarse grid's hats,
+        home knots left out (x-major, as :meth:`labels` lists them)."""
+        (kx, ky), (ox, oy) = self.residual_knots, self._residual_off_home
+        return np.multiply.outer(kx.hats(q_m[0])[ox], ky.hats(q_m[1])[oy]).ravel()
+
+    def residual_grid(self, axis_theta: np.ndarray) -> np.ndarray:
+        """R_i of one axis's parameters on the whole coarse grid (home lines included, zero), m."""
+        (kx, ky), (ox, oy) = self.residual_knots, self._residual_off_home
+        grid = np.zeros((kx.count, ky.count))
+        grid[np.ix_(ox, oy)] = np.asarray(axis_theta)[self.residual_slice].reshape(self.residual_shape)
+        return grid
 
     def cyclic_basis(self, q):
         """[sin w q, cos w q, sin 2 w q, cos 2 w q, ...] at q (scalar: (2H,); array: (len, 2H))."""

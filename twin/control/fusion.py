@@ -48,6 +48,7 @@ import math
 
 import numpy as np
 
+from .applied_map import applied_state
 from .error_map import ErrorMap
 from .fusion_prior import FusionPrior
 from .map_learning import CycleHistory, MapLearning
@@ -134,6 +135,8 @@ class FusionController:
         self._slopes = (0.0, 0.0, 0.0, 0.0)
         self._cyclic = error_map.cyclic_slice
         self._harmonics = error_map.harmonics
+        self._residual_knots = error_map.residual_knots
+        self._residual = None                 # per axis, the residual surface on its grid (lists)
         self._w = 2.0 * math.pi / error_map.lead_m
         self.play = Play(2)
         self.engaged = Play(2)          # the play operator with the widest play the filter allows
@@ -324,6 +327,9 @@ class FusionController:
             cyclic = x[start: start + width]
             self._tables.append((x[self.map.OFFSET], x[n], f.cycle or 0, x[self.map.SCALE], x[n + 1],
                                  pitch, _rises(pitch), cross, _rises(cross), cyclic if any(cyclic) else []))
+        if self._residual_knots is not None:
+            grids = [self.map.residual_grid(x) for x in states]
+            self._residual = [g.tolist() for g in grids] if any(g.any() for g in grids) else None
         self._backlash = [max(0.0, x[j]) for x in xs]
         self._backlash_upper = [b + 3.0 * float(np.sqrt(f.p[j, j])) for b, f in zip(self._backlash, self.filters)]
         # the reversal learning learns from a pass only while the lost motion is known
@@ -333,38 +339,12 @@ class FusionController:
         self.reversal.set_backlash(self._backlash)
 
     def _applied_state(self, axis: int, f) -> np.ndarray:
-        """The map the loop applies: the filter's estimate, with each cyclic harmonic the data
-        does not ask for set to zero *and the rest conditioned on that* (x_r - P_rc P_cc^-1 x_c).
-
-        A (sine, cosine) pair is applied once it stands out of its uncertainty (chi-square of 2
-        degrees of freedom beyond 13.8, p = 0.001) and the frames have seen the screw turn at
-        least ``CYCLIC_TURNS`` times (unless a table measured it): a machine without the error is
-        not given the filter's noise on it.  Zeroing a pair alone would not do: over a short stretch of screw a cyclic
-        term trades with the offset, the slope and the lost motion still being learned, and the
-        applied part of such a split jumps by micrometres from frame to frame (it did in the
-        first seconds of every run); conditioned, the map is what the frames say under the
-        hypothesis of no cyclic error.  A table's cyclic terms were measured: taken as they are."""
-        x = f.x
-        if not self.learn or not self._harmonics:
-            return x
-        start = self._cyclic.start
+        """The map the loop applies (:func:`~twin.control.applied_map.applied_state`): the
+        cyclic pairs and the residual the data does not ask for left out; a fixed table as it is."""
+        if not self.learn or not (self._harmonics or self._residual_knots):
+            return f.x
         low, high = self.learning.span_m[axis]
-        seen = high - low >= self.CYCLIC_TURNS * self.map.lead_m
-        off = []
-        for h in range(self._harmonics):
-            sl = slice(start + 2 * h, start + 2 * h + 2)
-            pair = x[sl]
-            # a pair a table measured (its prior tight) needs no turns of this run to stand apart
-            known = float(np.max(np.diag(f.p0[sl, sl]))) < self.CYCLIC_KNOWN_M ** 2
-            if not (seen or known) or float(pair @ np.linalg.solve(f.p[sl, sl], pair)) <= 13.8:
-                off += [sl.start, sl.start + 1]
-        if not off:
-            return x
-        rest = np.setdiff1d(np.arange(len(x)), off)
-        out = x.copy()
-        out[rest] -= f.p[np.ix_(rest, off)] @ np.linalg.solve(f.p[np.ix_(off, off)], x[off])
-        out[off] = 0.0
-        return out
+        return applied_state(f.x, f.p, f.p0, self.map, high - low, self.CYCLIC_TURNS, self.CYCLIC_KNOWN_M)
 
     def _mapped(self, q: list[float], k: int) -> list[float]:
         """Encoder + the map, per axis, at cycle k: q_i + delta_map_i(q); the map's slopes
@@ -377,6 +357,12 @@ class FusionController:
         hx, hy = self._spacing
         mx, own_x, cross_x = self._mapped_axis(tables_x, x, at_x, at_y, k, hx, hy)
         my, own_y, cross_y = self._mapped_axis(tables_y, y, at_y, at_x, k, hy, hx)
+        if self._residual is not None:
+            # the residual surface, bilinear on its coarse grid (its slopes left out of the feedforward)
+            (i, w), (j, v) = self._residual_knots[0].interval(x), self._residual_knots[1].interval(y)
+            gx, gy = self._residual
+            mx += (1.0 - w) * ((1.0 - v) * gx[i][j] + v * gx[i][j + 1]) + w * ((1.0 - v) * gx[i + 1][j] + v * gx[i + 1][j + 1])
+            my += (1.0 - w) * ((1.0 - v) * gy[i][j] + v * gy[i][j + 1]) + w * ((1.0 - v) * gy[i + 1][j] + v * gy[i + 1][j + 1])
         self._slopes = (own_x, cross_x, own_y, cross_y)
         if self._yaw_tables is not None:
             # the tool turned about the camera by the yaw where the carriages are: (R - I) d

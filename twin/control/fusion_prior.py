@@ -71,11 +71,17 @@ class FusionPrior:
         Of the cyclic error's first harmonic (sine and cosine each).
     lost_motion_sigma_m : float
         Of the lost motion.
+    residual_sigma_m : float
+        Of the residual surface at each of its knots, neighbours correlated over one knot
+        spacing (a squared-exponential kernel along each axis): smooth, and small beside
+        the tables (what a working machine's separable map leaves is a fraction of a
+        micrometre over the display, a carriage's yaw of tens of urad on a 10 mm arm).
     """
 
     def __init__(self, error_map: ErrorMap, mean: np.ndarray | None = None, offset_sigma_m: float = 50e-6,
                  scale_sigma: float = 1e-4, slope_sigma: float = 2e-3, curvature_sigma_per_m: float = 0.2,
-                 knot_sigma_m: float = 0.05e-6, cyclic_sigma_m: float = 5e-6, lost_motion_sigma_m: float = 50e-6):
+                 knot_sigma_m: float = 0.05e-6, cyclic_sigma_m: float = 5e-6, lost_motion_sigma_m: float = 50e-6,
+                 residual_sigma_m: float = 0.5e-6):
         n = error_map.n_params
         self.mean = np.zeros((2, n)) if mean is None else np.asarray(mean, dtype=float).reshape(2, n)
         self.covariance = []
@@ -90,6 +96,10 @@ class FusionPrior:
                              + knot_sigma_m ** 2 * np.eye(knots.count - 1))
             c = error_map.cyclic_slice
             p[c, c] = np.diag((cyclic_sigma_m / harmonic) ** 2)
+            if error_map.residual_knots is not None:
+                r = error_map.residual_slice
+                kx, ky = error_map.residual_knots
+                p[r, r] = residual_sigma_m ** 2 * np.kron(_kernel(kx), _kernel(ky))
             self.covariance.append(p)
 
     @classmethod
@@ -143,6 +153,12 @@ class FusionPrior:
         out.mean = self.mean.copy()
         out.covariance = [c * factor ** 2 for c in self.covariance]
         return out
+
+
+def _kernel(knots) -> np.ndarray:
+    """Squared-exponential correlation of a coarse grid's knots (home left out), over one spacing."""
+    at = np.delete(knots.positions_m, knots.home) / knots.spacing_m
+    return np.exp(-0.5 * np.subtract.outer(at, at) ** 2)
 
 
 def smooth_table_covariance(knots, slope_sigma: float, curvature_sigma_per_m: float) -> np.ndarray:

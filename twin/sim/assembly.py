@@ -176,6 +176,18 @@ def fusion_knots(reference: np.ndarray, spacing_m: float):
     return [knots_over(float(reference[:, i].min()), float(reference[:, i].max()), h) for i in (0, 1)]
 
 
+def residual_knots(reference: np.ndarray, spacing_m: float):
+    """The residual surface's coarse grid: over where the path goes, every ``spacing_m`` or
+    coarser (six intervals at most over the path's longer side: the surface is a few tenths
+    of a micrometre, learned from the same frames as the tables); None for ``spacing_m`` 0."""
+    from ..control.error_map import knots_over  # noqa: PLC0415
+    if spacing_m <= 0:
+        return None
+    extent = float(np.max(reference.max(axis=0) - reference.min(axis=0)))
+    h = max(spacing_m, extent / 6.0)
+    return tuple(knots_over(float(reference[:, i].min()), float(reference[:, i].max()), h, 0.0) for i in (0, 1))
+
+
 def build_pass_learning(s: Scenario, trajectory: Trajectory, model, pi: PILaw):
     """Learning from pass to pass (``controller.pass_learning``), or None (off, or one pass)."""
     from ..control.pass_learning import PassLearning, closed_loop_response  # noqa: PLC0415
@@ -205,7 +217,7 @@ def build_fusion(s: Scenario, reference: np.ndarray, trajectory: Trajectory):
     lead = s.drive.lead_mm * 1e-3
     if live:
         error_map = ErrorMap(*fusion_knots(reference, c.map_spacing_mm * 1e-3), harmonics=c.cyclic_harmonics,
-                             lead_m=lead)
+                             lead_m=lead, residual=residual_knots(reference, c.residual_spacing_mm * 1e-3))
         prior = (FusionPrior.given_table(error_map, table.parameters(error_map), table.measured_m,
                                          has_cyclic=table.harmonics > 0) if table is not None
                  else FusionPrior(error_map))
