@@ -46,6 +46,8 @@ VARIANTS = [
     ("+ lead error 100 / -60 um", "as-built", ["machine.lead_error_um=[100, -60]"]),
     ("+ straightness 30 um", "as-built", ["machine.straightness_um=30"]),
     ("+ backlash 50 um", "as-built", ["machine.backlash_um=50"]),
+    ("+ backlash 10 / 30 um", "as-built", ["machine.backlash_um=[10, 30]"]),
+    ("+ X carriage cyclic yaw 50 urad", "as-built", ["machine.yaw_cyclic_urad=[50, 0]"]),
     ("+ thermal ramp 2 ppm/s", "as-built", ["machine.thermal_ramp_ppm_per_s=2"]),
     ("as-built, vision 300 ms / 150 cycles", "as-built", SLOW_VISION),
     ("ballscrew stage circle", "ballscrew-stage", []),

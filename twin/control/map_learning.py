@@ -252,17 +252,19 @@ class MapLearning:
         first reversal is then driven through at about the right width, not at none (the
         whole play as error until the late frames show it, and for as long as they are lost,
         when a blackout falls on it).  Its own frames take over at its first reversal, the
-        lent value weighing no more than a frame or two of them.  Taken once: after it the
-        borrower's play is no longer at its prior (a roll-back to before it lends it again)."""
+        lent value weighing no more than a frame or two of them.  Taken only by a play known
+        less well than it (so once; a table's play is kept; a roll-back to before it lends it again)."""
         j = self.map.lost_motion_index
         h = np.zeros(self.n + 2)
         h[j] = 1.0
         for lender, borrower in ((self.filters[0], self.filters[1]), (self.filters[1], self.filters[0])):
             p_lend = float(lender.p[j, j])
-            if p_lend > self.LEARNED_PLAY_M ** 2 or borrower.p[j, j] < 0.25 * borrower.p0[j, j]:
+            if p_lend > self.LEARNED_PLAY_M ** 2:
                 continue
             b = max(float(lender.x[j]), 0.0)
             r = (self.play_spread * b) ** 2 + p_lend + self.r
+            if borrower.p[j, j] <= r:         # known as well already (a table, or lent before)
+                continue
             nu, s = borrower.innovation(b, h, r)
             borrower.correct(nu, s, h, r)
             borrower.keep_nonnegative(j)
