@@ -14,7 +14,7 @@ program over its feed moves, the contour error CNC users judge by).
     python scripts/fusion_variants.py [--only NAME,...] [--workers N] [--out DIR]
 
 Writes ``DIR/variants.json`` (every figure) and ``DIR/variants.md`` (the table), default
-``results/fusion-variants``; prints the table as it goes.  About 15-30 minutes on two cores.
+``results/fusion-variants``; prints the table as it goes.  About 4 minutes on two cores.
 """
 
 from __future__ import annotations
@@ -53,6 +53,8 @@ VARIANTS = [
     ("ballscrew stage circle", "ballscrew-stage", []),
     ("as-built, random path", "as-built", RANDOM),
     ("part program", "part-program", []),
+    ("part program mirrored (square corner left)", "part-program",
+     [f"trajectory.path='{ROOT / 'scenarios' / 'part-program-mirrored.nc'}'"]),
     ("part program + cyclic 3 um", "part-program", ["machine.periodic_lead_error_um=3"]),
     ("part program, vision 300 ms / 150", "part-program", SLOW_VISION),
     ("test piece", "test-piece", []),
