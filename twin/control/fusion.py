@@ -65,6 +65,12 @@ def _rises(table: list[float]) -> list[float]:
     return [b - a for a, b in zip(table, table[1:])]
 
 
+def _bilinear(grid: list, i: int, w: float, j: int, v: float) -> float:
+    """A surface on a grid of knots (lists) at fraction w past knot i of x and v past knot j of y."""
+    return (1.0 - w) * ((1.0 - v) * grid[i][j] + v * grid[i][j + 1]) + w * ((1.0 - v) * grid[i + 1][j]
+                                                                         + v * grid[i + 1][j + 1])
+
+
 class FusionController:
     """PI on the encoders + the learned tool offset, with reversal compensation.
 
@@ -361,8 +367,8 @@ class FusionController:
             # the residual surface, bilinear on its coarse grid (its slopes left out of the feedforward)
             (i, w), (j, v) = self._residual_knots[0].interval(x), self._residual_knots[1].interval(y)
             gx, gy = self._residual
-            mx += (1.0 - w) * ((1.0 - v) * gx[i][j] + v * gx[i][j + 1]) + w * ((1.0 - v) * gx[i + 1][j] + v * gx[i + 1][j + 1])
-            my += (1.0 - w) * ((1.0 - v) * gy[i][j] + v * gy[i][j + 1]) + w * ((1.0 - v) * gy[i + 1][j] + v * gy[i + 1][j + 1])
+            mx += _bilinear(gx, i, w, j, v)
+            my += _bilinear(gy, i, w, j, v)
         self._slopes = (own_x, cross_x, own_y, cross_y)
         if self._yaw_tables is not None:
             # the tool turned about the camera by the yaw where the carriages are: (R - I) d
