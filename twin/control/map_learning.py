@@ -43,7 +43,8 @@ class CycleHistory:
     """What the controller knew at every cycle, for the frames that capture it (None until reached).
 
     ``q``: the encoder reading; ``d``: the play state; ``w``: (the widest plays the filter
-    allows, the play state in them); ``adrift``: (n, 2) bool, an axis's planned stop, where
+    allows, the play state in them, the plays believed, the end of the play each nut last
+    pushed at); ``adrift``: (n, 2) bool, an axis's planned stop, where
     the carriage may have slid on in its play.
     """
 
@@ -142,13 +143,24 @@ class MapLearning:
         c = int(m.capture_cycle)
         if not 0 <= c < len(self.history.q) or self.history.q[c] is None:
             return None
-        qc, dc, (wc, ec) = self.history.q[c], self.history.d[c], self.history.w[c]
+        qc, dc, (wc, ec, bc, sc) = self.history.q[c], self.history.d[c], self.history.w[c]
         zs, hs, rs = [], [], []
+        j = self.map.lost_motion_index
         for i in (0, 1):
             h = np.zeros(self.n + 2)                  # the rates are not seen directly
             h[: self.n] = self.map.regressor(i, qc, dc[i])
+            z = float(m.position_m[i] - qc[i])
+            if abs(dc[i]) < 1.0:
+                # the nut inside the play, off the end it last pushed at (sc): the carriage
+                # stands, so the lost motion's term -b/2 d(b) is -b/2 sc + the nut's travel,
+                # whatever b; linearized at the play believed (bc), its slope in b is -sc/2,
+                # not -d/2 (taken as -d/2, a frame at a turn read with a play believed 3.5 um
+                # taught 5 of a 20 um play and was trusted to 4 um)
+                half = 0.5 * max(bc[i], 0.5e-6)
+                h[j] = -0.5 * sc[i]
+                z += half * (dc[i] - sc[i])
             hs.append(h)
-            zs.append(float(m.position_m[i] - qc[i]))
+            zs.append(z)
             # the sensor's variance and delta's variance from where the carriage sits in the play
             # (not yet engaged since the start or a turn, or adrift after a stop)
             unsure = 1.0 if self.history.adrift[c, i] else 1.0 - abs(ec[i])

@@ -87,6 +87,7 @@ class Play:
         self.z = [float(v) for v in position_m]          # carriage centred in the play
         self._q = list(self.z)
         self._pushed = [False] * self.n_axes              # has the nut reached the carriage yet?
+        self.side = [0.0] * self.n_axes                   # the end of the play it last pushed at (0: none)
         self._backlash, self._half = None, []
 
     def update(self, q_m, backlash_m) -> list[float]:
@@ -117,10 +118,12 @@ class Play:
             if lo > z:
                 z = lo
                 self._pushed[i] = True
+                self.side[i] = 1.0
             hi = q + half
             if hi < z:
                 z = hi
                 self._pushed[i] = True
+                self.side[i] = -1.0
             z_all[i] = z
             out.append((q - z) / half)
         return out
