@@ -243,3 +243,15 @@ def test_the_residual_surface_learns_what_no_table_of_one_axis_holds():
     yaw = "machine.yaw_cyclic_urad=[50, 0]"
     assert x_rms_um(yaw) < 0.6 * x_rms_um(yaw, "controller.residual_spacing_mm=0")
     assert x_rms_um() == pytest.approx(x_rms_um("controller.residual_spacing_mm=0"), rel=0.1)
+
+
+def test_a_frame_inside_the_play_does_not_teach_the_play_wrong():
+    """With 30 % of frames dropped, the frame at X's first turn (5 s) is the one that says what
+    the play is: read with the slope -d/2 at the 3.5 um then believed it taught 5 of the 20 um
+    and the frames after it were refused against that (X ran on 5 um until its next reversal
+    at 15 s).  The carriage stands while the nut is in the play: its slope is that of the end
+    the nut left, and the play is learned from the frames after the turn."""
+    faults = ["run.seed=1", "sensor.drop_probability=0.3", "sensor.delay_jitter_ms=50",
+              "sensor.outlier_probability=0.05", "sensor.outlier_um=200", "run.duration_s=12", "run.warmup_s=4"]
+    lost = run("as-built", FUSION, *faults)["fusion"]["backlash_um"]
+    assert lost["x"] == pytest.approx(20.0, rel=0.1), lost
