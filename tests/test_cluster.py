@@ -47,6 +47,18 @@ def _end(procs) -> None:
     assert not [m.pid for m in members if m.is_running() and m.status() != psutil.STATUS_ZOMBIE]
 
 
+def _scheduler_address(sched_file, deadline: float) -> str:
+    """The address in a scheduler file, once the scheduler has written it whole (the file
+    appears before its text: read at once it was empty, one run in a few hundred)."""
+    while True:
+        try:
+            return json.loads(sched_file.read_text())["address"]
+        except (FileNotFoundError, json.JSONDecodeError, KeyError):
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.1)
+
+
 @contextlib.contextmanager
 def loopback_cluster(tmp_path, n_workers=2):
     """``tcp://127.0.0.1:PORT`` of a scheduler with ``n_workers`` single-threaded workers."""
@@ -65,10 +77,7 @@ def loopback_cluster(tmp_path, n_workers=2):
         # an idle scheduler goes away by itself, and its workers after it, should this process die
         start("scheduler", ["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                             "--scheduler-file", str(sched_file), "--idle-timeout", "300s"])
-        deadline = time.monotonic() + 60
-        while not sched_file.exists() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        address = json.loads(sched_file.read_text())["address"]
+        address = _scheduler_address(sched_file, time.monotonic() + 60)
         for i in range(n_workers):
             start(f"worker{i}", ["worker", address, "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
                                  "--name", f"w{i}", "--death-timeout", "60s",
