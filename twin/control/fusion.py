@@ -224,7 +224,7 @@ class FusionController:
             history = self.history
             history.q[k] = q
             history.d[k] = d
-            history.w[k] = (wide, d_wide, self._backlash, self.play.side[:])
+            history.w[k] = (wide, d_wide, self._backlash, self.play.side)
         trusted = self._trusted
         if released and self.yaw is not None and self.learn:
             self._learn_yaw(released)

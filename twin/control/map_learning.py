@@ -33,6 +33,7 @@ import numpy as np
 from .error_map import ErrorMap
 from .fusion_prior import FusionPrior
 from .kalman import CaptureTimeKalman
+from .reversal import Play
 from .robust import RobustInnovations
 
 __all__ = ["MapLearning", "CycleHistory"]
@@ -156,7 +157,7 @@ class MapLearning:
                 # whatever b; linearized at the play believed (bc), its slope in b is -sc/2,
                 # not -d/2 (taken as -d/2, a frame at a turn read with a play believed 3.5 um
                 # taught 5 of a 20 um play and was trusted to 4 um)
-                half = 0.5 * max(bc[i], 0.5e-6)
+                half = 0.5 * max(bc[i], Play.FLOOR_M)     # the play operator's half, as it took it
                 h[j] = -0.5 * sc[i]
                 z += half * (dc[i] - sc[i])
             hs.append(h)

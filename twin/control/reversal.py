@@ -78,16 +78,21 @@ class Play:
     with q the encoder reading.  The play state is d = (q - z) / (b/2) in [-1, 1].
     """
 
-    def __init__(self, n_axes: int = 2, floor_m: float = 0.5e-6):
+    #: the narrowest play the operator works with: a play model needs some width to say a direction
+    FLOOR_M = 0.5e-6
+
+    def __init__(self, n_axes: int = 2, floor_m: float = FLOOR_M):
         self.n_axes = n_axes
-        self.floor_m = float(floor_m)       # a play model needs some width to say a direction
+        self.floor_m = float(floor_m)
         self.reset(np.zeros(n_axes))
 
     def reset(self, position_m) -> None:
         self.z = [float(v) for v in position_m]          # carriage centred in the play
         self._q = list(self.z)
         self._pushed = [False] * self.n_axes              # has the nut reached the carriage yet?
-        self.side = [0.0] * self.n_axes                   # the end of the play it last pushed at (0: none)
+        # the end of the play each nut last pushed at (0: none); a new list when one changes, so
+        # that the fusion's history keeps it per cycle without a copy
+        self.side = [0.0] * self.n_axes
         self._backlash, self._half = None, []
 
     def update(self, q_m, backlash_m) -> list[float]:
@@ -118,12 +123,14 @@ class Play:
             if lo > z:
                 z = lo
                 self._pushed[i] = True
-                self.side[i] = 1.0
+                if self.side[i] != 1.0:
+                    self.side = self.side[:i] + [1.0] + self.side[i + 1:]
             hi = q + half
             if hi < z:
                 z = hi
                 self._pushed[i] = True
-                self.side[i] = -1.0
+                if self.side[i] != -1.0:
+                    self.side = self.side[:i] + [-1.0] + self.side[i + 1:]
             z_all[i] = z
             out.append((q - z) / half)
         return out
